@@ -178,3 +178,22 @@ def standing_state(p: np.ndarray) -> np.ndarray:
     y = np.zeros(N_STATE)
     y[S.Y] = p[P.L0]
     return y
+
+
+def midstride_state(params) -> tuple[float, np.ndarray, tuple[Contact, Contact]]:
+    """A mid-stride start: left foot flat (or point stance) under the mass at a quarter
+    period, right leg swinging; height 0.95 L0, forward speed 1.15 m/s (MODEL_NOTES Sec. 3,
+    the initial condition from which the reference prototype walks).
+
+    Returns ``(t0, y0, contacts0)``.
+    """
+    p = params.vector()
+    from .params import P
+
+    y = np.zeros(N_STATE)
+    y[S.Y] = 0.95 * p[P.L0]
+    y[S.VX] = 1.15
+    y[S.R_TAU] = 0.1
+    y[S.R_ANGLE0] = -0.3
+    c = FLAT if params.model == "ankle" else STANCE
+    return 0.25 * p[P.T], y, (c, SWING)

@@ -160,7 +160,8 @@ class WalkerParams:
         if self.profile_po_phase <= self.profile_ss_phase:
             raise ParameterError(
                 f"profile_po_phase = {self.profile_po_phase} must be greater than "
-                f"profile_ss_phase = {self.profile_ss_phase} (valid: ({self.profile_ss_phase}, 0.74])"
+                f"profile_ss_phase = {self.profile_ss_phase} "
+                f"(valid: ({self.profile_ss_phase}, 0.74])"
             )
         if self.arm_block_end_phase < self.arm_block_start_phase:
             raise ParameterError(

@@ -29,7 +29,7 @@ from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
 from .backend import build
-from .equations import N_STATE, SWING, TOE, Contact, S, slot
+from .equations import N_STATE, SWING, TOE, Contact, slot
 from .hybrid import Guard, Outcome, active_guards, initial_contacts, standing_state, transition
 from .params import P, WalkerParams
 

@@ -1,0 +1,233 @@
+"""Command-line interface: ``fowalk simulate | plot | params | bench``.
+
+Bad input (an unknown parameter, a value out of range, a missing or corrupt file) prints
+one line ``error: ...`` naming the field, the value and the valid range, and exits with
+code 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["main"]
+
+
+class UsageError(Exception):
+    """Bad input from the command line (exit code 2)."""
+
+
+def _params_from_args(args: argparse.Namespace):
+    from .params import load_overrides, parse_set, preset, with_overrides
+
+    p = preset(args.preset)
+    if args.params:
+        p = with_overrides(p, load_overrides(args.params))
+    if args.set:
+        p = with_overrides(p, parse_set(args.set))
+    return p
+
+
+def _engine_default() -> str:
+    try:
+        from . import engine  # noqa: F401
+    except ImportError:
+        return "reference"
+    return "fast"
+
+
+def _run(p, args: argparse.Namespace):
+    from .hybrid import midstride_state
+
+    if args.from_midstride:
+        t0, y0, c0 = midstride_state(p)
+    else:
+        t0, y0, c0 = 0.0, None, None
+    kw: dict[str, Any] = dict(t0=t0, duration=args.duration, rtol=args.rtol, atol=args.rtol)
+    if args.engine == "fast":
+        from .engine import simulate_fast
+
+        return simulate_fast(p, y0, c0, **kw)
+    from .simulate import simulate
+
+    return simulate(p, y0, c0, progress=not args.json and sys.stderr.isatty(), **kw)
+
+
+def _fmt(v: Any, spec: str = ".3f") -> str:
+    return "n/a" if v is None else format(v, spec)
+
+
+def _print_summary(s: dict, preset: str) -> None:
+    tp = s["timing_pct"]
+    g = s["grf_bw"]
+    com = None if s["com_excursion_m"] is None else 100 * s["com_excursion_m"]
+    lines = [
+        f"fowalk simulate: preset {preset} ({s['model']} model, {s['engine']} engine)",
+        f"  outcome            {s['status']}: {s['message']}",
+        f"  strides            {s['n_strides']} in {s['duration_s']:.1f} s",
+        f"  mean speed         {_fmt(s['mean_speed'])} m/s (last 5 strides)",
+        f"  stride             {_fmt(s['stride_time_s'])} s, {_fmt(s['stride_length_m'])} m",
+        f"  heel-off / toe-off {_fmt(tp['heel_off'], '.1f')} % / {_fmt(tp['toe_off'], '.1f')} % "
+        "of the gait cycle",
+        f"  opposite TD / TO   {_fmt(tp['opposite_heel_strike'], '.1f')} % / "
+        f"{_fmt(tp['opposite_toe_off'], '.1f')} %",
+        f"  double support     {_fmt(tp['double_support'], '.1f')} %;  flight "
+        f"{s['flight_time']:.3f} s (whole run)",
+        f"  vertical GRF       peaks {_fmt(g['grf_y_peak1_bw'], '.2f')} / "
+        f"{_fmt(g['grf_y_peak2_bw'], '.2f')} BW, valley {_fmt(g['grf_y_valley_bw'], '.2f')} BW",
+        f"  AP GRF             {_fmt(g['grf_x_min_bw'], '.2f')} / "
+        f"{_fmt(g['grf_x_max_bw'], '.2f')} BW",
+        f"  CoM excursion      {_fmt(com, '.1f')} cm",
+        f"  peak ankle moment  {_fmt(s['ankle_moment_peak_Nm_per_kg'], '.2f')} N m/kg",
+        f"  checks             energy ledger {_fmt(s['ledger_residual'], '.1e')} (worst stride), "
+        f"impulse {_fmt(s['impulse_residual'], '.1e')} (last stride)",
+    ]
+    print("\n".join(lines))
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .io import save_run
+    from .measures import summary
+
+    p = _params_from_args(args)
+    res = _run(p, args)
+    s = summary(res)
+    if args.out:
+        save_run(args.out, res, summary=s)
+        s["out"] = str(args.out)
+    if args.fig and not args.no_fig:
+        from .plots import plot_run
+
+        s["figure"] = str(plot_run(res, args.fig))
+    if args.json:
+        print(json.dumps(s, default=float))
+    else:
+        _print_summary(s, args.preset)
+        if args.out:
+            print(f"  saved run          {args.out}")
+        if s.get("figure"):
+            print(f"  saved figure       {s['figure']}")
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from .io import load_run
+    from .plots import plot_run
+
+    try:
+        res = load_run(args.run)
+    except (FileNotFoundError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    out = args.out or str(Path(args.run).with_suffix(".png"))
+    print(plot_run(res, out))
+    return 0
+
+
+def cmd_params(args: argparse.Namespace) -> int:
+    from .params import WalkerParams
+
+    p = _params_from_args(args)
+    if args.json:
+        print(json.dumps(p.to_dict()))
+        return 0
+    for name, unit, rng, doc in WalkerParams.describe():
+        print(f"{name:26s} {getattr(p, name)!s:>12} {unit:8s} {rng:22s} {doc}")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    try:
+        from .bench import bench_engine
+    except ImportError:
+        raise UsageError(
+            "the benchmark needs the fast engine (fowalk.bench), not installed"
+        ) from None
+    res = bench_engine(preset=args.preset, rtol=args.rtol)
+    if args.json:
+        print(json.dumps(res, default=float))
+    else:
+        for k, v in res.items():
+            print(f"{k:28s} {v}")
+    return 0
+
+
+def _add_param_args(sp: argparse.ArgumentParser) -> None:
+    from .params import PRESETS
+
+    sp.add_argument("--preset", default="case2", choices=list(PRESETS), help="parameter preset")
+    sp.add_argument("--params", metavar="FILE", help="TOML or JSON file of overrides")
+    sp.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="override one parameter (repeatable)"
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="fowalk", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    sp = sub.add_parser("simulate", help="simulate a walk and print its summary")
+    _add_param_args(sp)
+    sp.add_argument("--duration", type=float, default=60.0, help="simulated time (s)")
+    start = sp.add_mutually_exclusive_group()
+    start.add_argument(
+        "--from-standing", action="store_true", help="start standing at rest (the default)"
+    )
+    start.add_argument("--from-midstride", action="store_true", help="start mid-stride at 1.15 m/s")
+    sp.add_argument("--engine", choices=["reference", "fast"], default=_engine_default())
+    sp.add_argument("--rtol", type=float, default=1e-10, help="integrator tolerance")
+    sp.add_argument("--out", metavar="RUN.npz", help="save the run")
+    sp.add_argument(
+        "--fig", default=None, metavar="PNG", help="figure path (default <preset>_walk.png)"
+    )
+    sp.add_argument("--no-fig", action="store_true", help="do not draw the figure")
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.set_defaults(func=cmd_simulate)
+
+    sp = sub.add_parser("plot", help="plot a saved run")
+    sp.add_argument("run", help="run file written by simulate --out")
+    sp.add_argument("--out", metavar="PNG")
+    sp.set_defaults(func=cmd_plot)
+
+    sp = sub.add_parser("params", help="list parameters, units and valid ranges")
+    _add_param_args(sp)
+    sp.add_argument("--json", action="store_true")
+    sp.set_defaults(func=cmd_params)
+
+    sp = sub.add_parser("bench", help="benchmark the fast engine against the reference")
+    sp.add_argument("--preset", default="case2")
+    sp.add_argument("--rtol", type=float, default=1e-9)
+    sp.add_argument("--json", action="store_true")
+    sp.set_defaults(func=cmd_bench)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``fowalk`` console script; returns the exit code."""
+    from .params import ParameterError
+
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    if getattr(args, "cmd", None) == "simulate":
+        if args.duration <= 0 or args.duration > 1e5:
+            print(
+                f"error: --duration = {args.duration} s is out of range (0, 1e5]", file=sys.stderr
+            )
+            return 2
+        if not (0 < args.rtol < 1e-2):
+            print(f"error: --rtol = {args.rtol} is out of range (0, 1e-2)", file=sys.stderr)
+            return 2
+        if args.fig is None and not args.no_fig:
+            args.fig = f"{args.preset}_walk.png"
+    try:
+        return args.func(args)
+    except (ParameterError, UsageError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
