@@ -125,7 +125,7 @@ def draw_model(
     a.axhline(0.0, color="k", lw=1)
     a.set_aspect("equal")
     a.set_xlim(x - 0.8, x + 0.8)
-    a.set_ylim(-0.15, h + 0.2)
+    a.set_ylim(-0.3, h + 0.2)
     a.set_title("forced-oscillation walker with ankles and feet (drawn from a simulated state)")
     a.title.set_fontsize(9)
     out = Path(out)
