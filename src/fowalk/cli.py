@@ -139,6 +139,132 @@ def cmd_params(args: argparse.Namespace) -> int:
     return 0
 
 
+def _orbit_report(p, *, fp: str, engine: str) -> tuple[dict, object]:
+    from .floquet import multipliers
+    from .orbits import find_orbit
+
+    orbit = find_orbit(p, engine=engine)
+    out = orbit.to_dict()
+    if not orbit.converged:
+        out.update(multipliers=None, max_modulus=None, stable=None, method_agreement=None)
+        return out, None
+    f = multipliers(orbit, feedback=(fp == "on"), engine=engine)
+    d = f.to_dict()
+    out.update(d)
+    out["fp"] = fp
+    # agreement between independent methods; only the finite-difference step study for now
+    out["method_agreement"] = d["fd_spread"]
+    out["methods"] = ["central finite differences (step study)"]
+    try:
+        from .saltation import saltation_multipliers
+    except ImportError:
+        return out, f
+    g = saltation_multipliers(orbit, feedback=(fp == "on"))
+    from .floquet import _match
+
+    out["method_agreement"] = max(out["method_agreement"], _match(f.multipliers, g.multipliers))
+    out["methods"].append("flow Jacobians x saltation matrices")
+    return out, f
+
+
+def cmd_orbit(args: argparse.Namespace) -> int:
+    from .io import atomic_write_bytes
+
+    if args.section != "strobe":
+        raise UsageError(
+            f"--section = {args.section!r} is not available yet; valid: strobe "
+            "(the event section is planned, see the README)"
+        )
+    p = _params_from_args(args)
+    if p.model == "bslip":
+        raise UsageError(
+            "preset 'bslip' has no clock, so no stroboscopic section; valid: "
+            "case1, case2, case3, point-foot"
+        )
+    out, _ = _orbit_report(p, fp=args.fp, engine=args.engine)
+    out["preset"] = args.preset
+    if args.out:
+        atomic_write_bytes(args.out, json.dumps(out, indent=1, default=float).encode())
+    if args.json:
+        print(json.dumps(out, default=float))
+        return 0
+    print(f"fowalk orbit: preset {args.preset}, foot-placement feedback {args.fp}")
+    print(
+        f"  converged {out['converged']} (residual {out['residual']:.1e}), "
+        f"speed {out['mean_speed']:.4f} m/s, period {out['period']:.3f} s"
+    )
+    for n, u, v in zip(
+        out["section"]["names"], out["section"]["units"], out["section"]["fixed_point"], strict=True
+    ):
+        print(f"  {n:12s} {v: .8f} {u}")
+    if out.get("multipliers") is not None:
+        mods = ", ".join(f"{complex(a, b):.4f}" for a, b in out["multipliers"])
+        print(f"  multipliers  {mods}")
+        print(
+            f"  max |lambda| {out['max_modulus']:.4f} -> "
+            f"{'stable' if out['stable'] else 'UNSTABLE'}"
+            f" (method agreement {out['method_agreement']:.1e})"
+        )
+    return 0
+
+
+def cmd_floquet(args: argparse.Namespace) -> int:
+    from .io import atomic_write_bytes
+    from .params import preset
+
+    rows = []
+    spectra = {}
+    for name in ("case1", "case2", "case3", "point-foot"):
+        p = preset(name)
+        for fp in ("on", "off"):
+            try:
+                rep, f = _orbit_report(p, fp=fp, engine=args.engine)
+            except RuntimeError as exc:
+                rep, f = (
+                    {
+                        "converged": False,
+                        "message": str(exc),
+                        "max_modulus": None,
+                        "stable": None,
+                        "mean_speed": None,
+                    },
+                    None,
+                )
+            rows.append(
+                {
+                    "preset": name,
+                    "fp": fp,
+                    "converged": rep["converged"],
+                    "mean_speed": rep.get("mean_speed"),
+                    "max_modulus": rep["max_modulus"],
+                    "stable": rep["stable"],
+                    "multipliers": rep.get("multipliers"),
+                    "message": rep.get("message"),
+                }
+            )
+            if f is not None:
+                spectra[(name, fp)] = f.multipliers
+    if args.fig:
+        from .plots import plot_spectra
+
+        plot_spectra(spectra, args.fig)
+    table = {"rows": rows, "figure": args.fig}
+    if args.out:
+        atomic_write_bytes(args.out, json.dumps(table, indent=1, default=float).encode())
+    if args.json:
+        print(json.dumps(table, default=float))
+        return 0
+    print(f"{'preset':12s} {'feedback':8s} {'speed m/s':>10s} {'max|lambda|':>12s}  verdict")
+    for r in rows:
+        v = "no orbit" if not r["converged"] else ("stable" if r["stable"] else "UNSTABLE")
+        sp = _fmt(r["mean_speed"], ".4f")
+        mm = _fmt(r["max_modulus"], ".4f")
+        print(f"{r['preset']:12s} {r['fp']:8s} {sp:>10s} {mm:>12s}  {v}")
+    if args.fig:
+        print(f"spectrum plot: {args.fig}")
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     try:
         from .bench import bench_engine
@@ -196,6 +322,22 @@ def build_parser() -> argparse.ArgumentParser:
     _add_param_args(sp)
     sp.add_argument("--json", action="store_true")
     sp.set_defaults(func=cmd_params)
+
+    sp = sub.add_parser("orbit", help="periodic gait and its Floquet multipliers")
+    _add_param_args(sp)
+    sp.add_argument("--fp", choices=["on", "off"], default="on", help="foot-placement feedback")
+    sp.add_argument("--section", default="strobe", help="Poincare section (strobe)")
+    sp.add_argument("--engine", choices=["reference", "fast"], default="reference")
+    sp.add_argument("--out", metavar="ORBIT.json")
+    sp.add_argument("--json", action="store_true")
+    sp.set_defaults(func=cmd_orbit)
+
+    sp = sub.add_parser("floquet", help="multipliers of every preset, feedback on and off")
+    sp.add_argument("--engine", choices=["reference", "fast"], default="reference")
+    sp.add_argument("--fig", default="floquet_spectra.png", metavar="PNG")
+    sp.add_argument("--out", metavar="TABLE.json")
+    sp.add_argument("--json", action="store_true")
+    sp.set_defaults(func=cmd_floquet)
 
     sp = sub.add_parser("bench", help="benchmark the fast engine against the reference")
     sp.add_argument("--preset", default="case2")

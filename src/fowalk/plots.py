@@ -133,3 +133,38 @@ def draw_model(
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def plot_spectra(spectra: dict, out: str | Path) -> Path:
+    """Floquet multipliers on the complex plane with the unit circle.
+
+    ``spectra`` maps ``(preset, "on" | "off")`` to an array of complex multipliers.
+    """
+    plt = _plt()
+    names = sorted({k[0] for k in spectra})
+    fig, axes = plt.subplots(
+        1,
+        max(len(names), 1),
+        figsize=(3.2 * max(len(names), 1), 3.4),
+        constrained_layout=True,
+        squeeze=False,
+    )
+    th = np.linspace(0, 2 * np.pi, 400)
+    for a, name in zip(axes[0], names, strict=False):
+        a.plot(np.cos(th), np.sin(th), "k-", lw=0.8)
+        for fp, mk, col in (("on", "o", "C0"), ("off", "x", "C3")):
+            w = spectra.get((name, fp))
+            if w is not None:
+                a.plot(np.real(w), np.imag(w), mk, color=col, label=f"feedback {fp}")
+        a.set_aspect("equal")
+        a.set_xlim(-1.6, 1.6)
+        a.set_ylim(-1.6, 1.6)
+        a.set_title(name)
+        a.axhline(0, color="0.8", lw=0.5)
+        a.axvline(0, color="0.8", lw=0.5)
+    axes[0][0].legend(fontsize=7, loc="lower left")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
