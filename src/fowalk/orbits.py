@@ -61,11 +61,25 @@ class Orbit:
 
 
 def initial_guess(
-    params: WalkerParams, section: Section, *, strides: int = 30, rtol: float = 1e-9
+    params: WalkerParams,
+    section: Section,
+    *,
+    start: str = "standing",
+    duration: float = 60.0,
+    rtol: float = 1e-9,
 ) -> np.ndarray:
-    """Section state after walking ``strides`` strides from the mid-stride start."""
-    t0, y0, c0 = midstride_state(params)
-    n = crossing_index(params) + strides
+    """Section state after walking ``duration`` s from standing (or from mid-stride).
+
+    The standing start is the documented start-up of ``docs/model.md``; its end state is
+    the steady gait the orbit solver refines.
+    """
+    if start == "standing":
+        t0, y0, c0 = 0.0, None, None
+    elif start == "midstride":
+        t0, y0, c0 = midstride_state(params)
+    else:
+        raise ValueError(f"start = {start!r} is not valid; choose standing or midstride")
+    n = max(crossing_index(params), int(np.ceil((t0 + duration) / section.period)))
     r = simulate(params, y0, c0, t0=t0, duration=section.time(n) - t0, rtol=rtol, atol=rtol)
     if not r.ok or r.contacts_final != tuple(section.contacts):
         raise RuntimeError(

@@ -1,0 +1,87 @@
+"""Return map, periodic orbit and Floquet multipliers (reference engine, Case 2)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from fowalk.equations import S
+from fowalk.floquet import multipliers
+from fowalk.orbits import find_orbit, frozen_placement
+from fowalk.params import preset
+from fowalk.returnmap import crossing_index, stride_map
+from fowalk.section import strobe_section
+from fowalk.simulate import simulate
+
+
+@pytest.fixture(scope="module")
+def orbit():
+    o = find_orbit(preset("case2"))
+    assert o.converged, o.message
+    return o
+
+
+def test_fixed_point_residual(orbit):
+    # periodicity residual of the fixed point: 1e-10 (issue 4)
+    m = stride_map(orbit.z, orbit.params, orbit.section)
+    assert m.ok
+    assert np.max(np.abs(m.z - orbit.z)) <= 1e-10
+
+
+def test_section_restart_reproduces_continuation(orbit):
+    # Restarting from the section coordinates alone (every other slot zeroed) must
+    # reproduce the original continuation: the coordinates are complete. Tolerance 1e-9.
+    p, sec = orbit.params, orbit.section
+    t0 = sec.time(crossing_index(p))
+    y_full = sec.to_state(orbit.z, x=3.0)
+    # a state with junk in the slots the section leaves out
+    y_junk = y_full.copy()
+    y_junk[S.L_TAU] = 0.37  # left timer: unused in foot flat
+    y_junk[S.R_ANCHOR] = -12.0  # right anchor: unused in swing
+    runs = [
+        simulate(p, y, sec.contacts, t0=t0, duration=2 * sec.period, rtol=1e-12, atol=1e-12)
+        for y in (y_full, y_junk)
+    ]
+    assert all(r.ok for r in runs)
+    a, b = (sec.from_state(r.y_final) for r in runs)
+    assert np.max(np.abs(a - b)) <= 1e-9
+    ta = [e.t for e in runs[0].events]
+    tb = [e.t for e in runs[1].events]
+    assert len(ta) == len(tb) and np.max(np.abs(np.subtract(ta, tb))) <= 1e-9
+
+
+def test_frozen_placement_keeps_the_orbit(orbit):
+    # Freezing foot placement at the orbit's touchdown value changes the map, not the
+    # orbit: P_off(z*) = z* to 1e-9 (the Newton tolerance plus integration error).
+    p_off, info = frozen_placement(orbit)
+    assert not p_off.fp_feedback
+    assert info["asymmetry_m"] < 1e-8  # left and right touchdown targets agree
+    m = stride_map(orbit.z, p_off, orbit.section)
+    assert m.ok
+    assert np.max(np.abs(m.z - orbit.z)) <= 1e-9
+
+
+def test_fd_multipliers_step_study(orbit):
+    # The FD multipliers must be consistent across steps (spread < 1e-5), and the
+    # dominant multiplier of the feedback map must be strictly inside the unit circle or
+    # not: whatever it is, the two estimates from neighbouring steps agree to 1e-5.
+    f = multipliers(orbit, feedback=True, steps=(1e-5, 1e-6, 1e-7))
+    assert f.spread < 1e-5
+    vals = list(f.step_study.values())
+    assert max(vals) - min(vals) < 1e-5
+    assert f.multipliers.shape == (orbit.section.dim,)
+
+
+def test_stride_map_changes_with_parameters(orbit):
+    # a different foot-placement gain is a different map (no stale state anywhere)
+    p2 = dataclasses.replace(orbit.params, fp_kv=orbit.params.fp_kv + 0.01)
+    m1 = stride_map(orbit.z, orbit.params, orbit.section)
+    m2 = stride_map(orbit.z, p2, orbit.section)
+    assert np.max(np.abs(m1.z - m2.z)) > 1e-6
+
+
+def test_strobe_section_rejects_bslip_and_bad_phase():
+    with pytest.raises(ValueError, match="bslip"):
+        strobe_section(preset("bslip"))
+    with pytest.raises(ValueError, match="phase"):
+        strobe_section(preset("case2"), phase=1.5)
