@@ -14,6 +14,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 __all__ = ["main"]
 
 
@@ -143,7 +145,13 @@ def _orbit_report(p, *, fp: str, engine: str) -> tuple[dict, object]:
     from .floquet import multipliers
     from .orbits import find_orbit
 
-    orbit = find_orbit(p, engine=engine)
+    try:
+        orbit = find_orbit(p, engine=engine)
+    except RuntimeError as exc:  # no walking gait to start from: an outcome, not a crash
+        out = {"converged": False, "residual": None, "mean_speed": None, "period": None,
+               "section": None, "message": str(exc)}  # fmt: skip
+        out.update(multipliers=None, max_modulus=None, stable=None, method_agreement=None)
+        return out, None
     out = orbit.to_dict()
     if not orbit.converged:
         out.update(multipliers=None, max_modulus=None, stable=None, method_agreement=None)
@@ -152,18 +160,30 @@ def _orbit_report(p, *, fp: str, engine: str) -> tuple[dict, object]:
     d = f.to_dict()
     out.update(d)
     out["fp"] = fp
-    # agreement between independent methods; only the finite-difference step study for now
-    out["method_agreement"] = d["fd_spread"]
-    out["methods"] = ["central finite differences (step study)"]
-    try:
-        from .saltation import saltation_multipliers
-    except ImportError:
-        return out, f
-    g = saltation_multipliers(orbit, feedback=(fp == "on"))
+    # agreement between independent methods: finite differences (step study), the
+    # explicit product of flow Jacobians and saltation matrices, and CasADi sensitivities
+    # of the multiple-shooting map (implicit differentiation of the event conditions)
+    from . import saltation, shooting
     from .floquet import _match
 
-    out["method_agreement"] = max(out["method_agreement"], _match(f.multipliers, g.multipliers))
-    out["methods"].append("flow Jacobians x saltation matrices")
+    fb = fp == "on"
+    agree = {"fd_step_spread": d["fd_spread"]}
+    g = saltation.multipliers(orbit, feedback=fb)
+    agree["fd_vs_saltation"] = _match(f.multipliers, g.multipliers)
+    try:
+        h = shooting.multipliers(orbit, feedback=fb)
+        agree["saltation_vs_shooting"] = _match(g.multipliers, h.multipliers)
+        sol = shooting.solve(shooting.ShootingProblem(orbit))
+        agree["shooting_vs_newton_fixed_point"] = float(np.max(np.abs(sol.z - orbit.z)))
+        out["shooting_residuals"] = sol.residuals
+    except NotImplementedError as exc:
+        agree["shooting"] = f"not available for this mode sequence: {exc}"
+    # largest difference between two methods' multipliers (the FD step spread and the
+    # fixed-point distance are reported in the detail, not mixed in)
+    diffs = [v for k, v in agree.items() if "_vs_" in k and "fixed_point" not in k]
+    out["method_agreement"] = max(diffs) if diffs else None
+    out["agreement_detail"] = agree
+    out["methods"] = ["finite differences", "saltation product", "multiple shooting (CasADi)"]
     return out, f
 
 
@@ -189,6 +209,9 @@ def cmd_orbit(args: argparse.Namespace) -> int:
         print(json.dumps(out, default=float))
         return 0
     print(f"fowalk orbit: preset {args.preset}, foot-placement feedback {args.fp}")
+    if not out["converged"]:
+        print(f"  no periodic orbit: {out['message']}")
+        return 0
     print(
         f"  converged {out['converged']} (residual {out['residual']:.1e}), "
         f"speed {out['mean_speed']:.4f} m/s, period {out['period']:.3f} s"

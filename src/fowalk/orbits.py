@@ -64,15 +64,21 @@ def initial_guess(
     params: WalkerParams,
     section: Section,
     *,
-    start: str = "standing",
+    start: str = "auto",
     duration: float = 60.0,
     rtol: float = 1e-9,
 ) -> np.ndarray:
     """Section state after walking ``duration`` s from standing (or from mid-stride).
 
     The standing start is the documented start-up of ``docs/model.md``; its end state is
-    the steady gait the orbit solver refines.
+    the steady gait the orbit solver refines. ``start="auto"`` tries standing, then the
+    mid-stride start of :func:`fowalk.hybrid.midstride_state`.
     """
+    if start == "auto":
+        try:
+            return initial_guess(params, section, start="standing", duration=duration, rtol=rtol)
+        except RuntimeError:
+            return initial_guess(params, section, start="midstride", duration=duration, rtol=rtol)
     if start == "standing":
         t0, y0, c0 = 0.0, None, None
     elif start == "midstride":
@@ -83,7 +89,7 @@ def initial_guess(
     r = simulate(params, y0, c0, t0=t0, duration=section.time(n) - t0, rtol=rtol, atol=rtol)
     if not r.ok or r.contacts_final != tuple(section.contacts):
         raise RuntimeError(
-            f"no initial guess: walking from the mid-stride start ended with {r.status.value} "
+            f"no initial guess: walking from the {start} start ended with {r.status.value} "
             f"({r.message}) in contacts {r.contacts_final}"
         )
     return section.from_state(r.y_final)
