@@ -62,10 +62,11 @@ def test_frozen_placement_keeps_the_orbit(orbit):
 
 
 def test_fd_multipliers_step_study(orbit):
-    # The FD multipliers must be consistent across steps (spread < 1e-5), and the
-    # dominant multiplier of the feedback map must be strictly inside the unit circle or
-    # not: whatever it is, the two estimates from neighbouring steps agree to 1e-5.
-    f = multipliers(orbit, feedback=True, steps=(1e-5, 1e-6, 1e-7))
+    # Central differences have truncation error ~h^2 (about 2e-6 at h = 1e-4) and
+    # rounding error ~rtol/h (about 3e-7 at h = 1e-6 with rtol 1e-11), so over steps
+    # 1e-4..1e-6 the multipliers of neighbouring steps must agree to 1e-5. (At h = 1e-7
+    # rounding reaches ~3e-5: that step is deliberately not in this study.)
+    f = multipliers(orbit, feedback=True, steps=(1e-4, 1e-5, 1e-6))
     assert f.spread < 1e-5
     vals = list(f.step_study.values())
     assert max(vals) - min(vals) < 1e-5
@@ -85,3 +86,15 @@ def test_strobe_section_rejects_bslip_and_bad_phase():
         strobe_section(preset("bslip"))
     with pytest.raises(ValueError, match="phase"):
         strobe_section(preset("case2"), phase=1.5)
+
+
+def test_gait_design_hits_the_target_speed(orbit):
+    # Free the placement offset, ask for exactly 1.2 m/s: speed to 1e-9 m/s and the
+    # periodicity residual to 1e-10 (the Newton tolerance).
+    from fowalk.orbits import design_gait
+
+    o, c = design_gait(orbit.params, "fp_offset_m", 1.2, orbit.section, orbit.z)
+    assert o.converged, o.message
+    assert abs(o.speed_mps - 1.2) <= 1e-9
+    assert o.residual <= 1e-10
+    assert o.params.fp_offset_m == c != orbit.params.fp_offset_m

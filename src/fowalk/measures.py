@@ -43,7 +43,7 @@ def derived_series(
     t : ndarray, shape (N,)
     y : ndarray, shape (N, N_STATE)
     contacts : ndarray, shape (N, 2)
-    p : ndarray, shape (len(P),)
+    p : ndarray, shape (N_PARAMS,)
 
     Returns
     -------

@@ -195,3 +195,67 @@ def orbit_speed(orbit: Orbit) -> float:
     """Mean forward speed (m/s) over one period."""
     y0 = orbit.section.to_state(orbit.z)
     return orbit.speed_mps if np.isfinite(orbit.speed_mps) else float(y0[S.VX])
+
+
+def design_gait(
+    params: WalkerParams,
+    free: str,
+    target_speed_mps: float,
+    section: Section | None = None,
+    z0: np.ndarray | None = None,
+    *,
+    tol: float = 1e-10,
+    max_iter: int = 12,
+    step: float = 1e-6,
+    engine: str = "reference",
+    rtol: float = 1e-11,
+) -> tuple[Orbit, float]:
+    """Free one parameter and add one condition: the orbit whose mean speed is the target.
+
+    Newton on the augmented residual ``[P(z; c) - z, v(z; c) - v_target]`` in the unknowns
+    ``(z, c)``, with ``c`` the float field ``free`` of :class:`WalkerParams` (for example
+    ``fp_offset_m``) and a central finite-difference Jacobian.
+
+    Returns
+    -------
+    orbit : Orbit
+        The periodic gait at the designed parameters (``orbit.params``).
+    value : float
+        The designed value of ``free``.
+    """
+    if free not in {f.name for f in dataclasses.fields(WalkerParams)}:
+        raise ValueError(f"free = {free!r} is not a parameter of WalkerParams")
+    section = strobe_section(params) if section is None else section
+    z = initial_guess(params, section) if z0 is None else np.array(z0, dtype=float)
+    c = float(getattr(params, free))
+    n = section.dim
+
+    def residual(zc: np.ndarray) -> np.ndarray:
+        p = dataclasses.replace(params, **{free: float(zc[n])})
+        m = stride_map(zc[:n], p, section, engine=engine, rtol=rtol)
+        if not m.ok:
+            raise RuntimeError(f"stride failed during gait design: {m.message}")
+        return np.append(m.z - zc[:n], m.speed_mps - target_speed_mps)
+
+    zc = np.append(z, c)
+    res = np.inf
+    it = 0
+    for it in range(max_iter + 1):  # noqa: B007 (it is reported)
+        r = residual(zc)
+        res = float(np.max(np.abs(r)))
+        if res <= tol:
+            break
+        J = np.empty((n + 1, n + 1))
+        for j in range(n + 1):
+            e = np.zeros(n + 1)
+            e[j] = step
+            J[:, j] = (residual(zc + e) - residual(zc - e)) / (2 * step)
+        zc = zc - np.linalg.solve(J, r)
+    p = dataclasses.replace(params, **{free: float(zc[n])})
+    m = stride_map(zc[:n], p, section, engine=engine, rtol=rtol)
+    ok = res <= tol
+    orbit = Orbit(
+        zc[:n], section, p, ok, float(np.max(np.abs(m.z - zc[:n]))), it, m.speed_mps,
+        "converged" if ok else f"no convergence: {res:.2e}",
+    )  # fmt: skip
+    return orbit, float(zc[n])

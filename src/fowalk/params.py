@@ -157,6 +157,17 @@ class WalkerParams:
                 f"retraction_start_phase = {self.retraction_start_phase} (valid: "
                 f"({self.retraction_start_phase}, 0.99])"
             )
+        c1, c2 = retraction_coefficients(self.retraction_start_phase, self.retraction_stitch_phase)
+        u = np.linspace(0.0, 1.0, 401)
+        shape = np.concatenate([np.polyval(c1[::-1], u), np.polyval(c2[::-1], u)])
+        if shape.min() < -1e-9 or shape.max() > 1.0 + 1e-9:
+            mid = 0.5 * (1.0 + self.retraction_start_phase)
+            raise ParameterError(
+                f"retraction_stitch_phase = {self.retraction_stitch_phase} makes the quintic "
+                f"rest length overshoot [L0 - a, L0] (shape range [{shape.min():.3g}, "
+                f"{shape.max():.3g}]); choose a stitch phase nearer the midpoint {mid:g} of "
+                f"the retraction (the half-sine's stitch)"
+            )
         if self.profile_po_phase <= self.profile_ss_phase:
             raise ParameterError(
                 f"profile_po_phase = {self.profile_po_phase} must be greater than "
@@ -196,7 +207,7 @@ class WalkerParams:
         return dataclasses.asdict(self)
 
     def vector(self) -> np.ndarray:
-        """The flat runtime vector read by the model equations, shape ``(len(P),)``."""
+        """The flat runtime vector read by the model equations, shape ``(N_PARAMS,)``."""
         return _vector_cached(self)
 
     @property

@@ -307,17 +307,27 @@ def simulate(
         return True
 
     state = {"y": y}
-    # immediate events at the start (e.g. a contact that cannot hold)
+    # Arming of each leg's touchdown guard in the previous segment of the same swing.
+    # A swing that starts armed (no arming window, as in the SLIP) has no arming edge.
+    was_armed: dict[int, bool] = {}
     while t < t_end - 1e-12:
         y = state["y"]
         guards = active_guards(contacts, p, strict=strict)
         tb = min(next_breakpoint(t, y, contacts, p, breaks), t_end)
-        # touchdown guards newly armed with the foot already below ground fire now
-        below = [
-            (g, g(t, y, p))
-            for g in guards
-            if g.name == "touchdown" and _armed(g, t, y, p) and g(t, y, p) <= 0.0
-        ]
+        # A touchdown guard that becomes armed (at a breakpoint) with the foot already on
+        # or below the ground fires at once: the crossing happened while it was disarmed.
+        below = []
+        for g in guards:
+            if g.name != "touchdown":
+                continue
+            now = _armed(g, t, y, p)
+            edge = now and not was_armed.get(g.leg, now)
+            was_armed[g.leg] = now
+            if edge and g(t, y, p) <= 0.0:
+                below.append((g, g(t, y, p)))
+        for leg in (0, 1):
+            if contacts[leg] != SWING:
+                was_armed.pop(leg, None)
         if below:
             if not handle_events(t, y, below):
                 break
