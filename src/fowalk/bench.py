@@ -1,0 +1,188 @@
+"""Benchmark of the compiled engine against the reference engine (``fowalk bench``).
+
+:func:`bench_engine` measures, in one run and for one preset and tolerance, the reference
+engine's and the fast engine's wall time per stride, their ratio, the batch throughput on
+all cores and the largest difference between the two engines' states.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import time
+from typing import Any
+
+import numpy as np
+
+from .equations import N_STATE, Contact, S
+from .params import WalkerParams, preset
+
+__all__ = ["bench_engine", "walking_start"]
+
+
+def walking_start(name: str) -> tuple[WalkerParams, np.ndarray, tuple[int, int], float]:
+    """A walking initial condition ``(params, y0, contacts0, t0)`` for preset ``name``.
+
+    Ankle presets and point-foot: mid-stride with the left foot flat (case2 walks
+    periodically at 1.195 m/s from it). bslip: single support at mid-stance, ``Y = 0.99``
+    m, ``vx = 1.1`` m/s.
+    """
+    p = preset(name)
+    y0 = np.zeros(N_STATE)
+    if p.model == "bslip":
+        y0[S.Y] = 0.99
+        y0[S.VX] = 1.1
+        return p, y0, (int(Contact.STANCE), int(Contact.SWING)), 0.0
+    y0[S.Y] = 0.95
+    y0[S.VX] = 1.15
+    y0[S.R_TAU] = 0.1
+    y0[S.R_ANGLE0] = -0.3
+    c = Contact.FLAT if p.model == "ankle" else Contact.STANCE
+    return p, y0, (int(c), int(Contact.SWING)), 0.25 * p.stride_time_s
+
+
+def _machine() -> dict[str, Any]:
+    import numba
+    import scipy
+
+    try:
+        load = os.getloadavg()
+    except OSError:  # pragma: no cover - not on every platform
+        load = (math.nan, math.nan, math.nan)
+    return {
+        "cpu_count": os.cpu_count(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+        "numba_version": numba.__version__,
+        "numpy_version": np.__version__,
+        "scipy_version": scipy.__version__,
+        "load_average_1min": load[0],
+    }
+
+
+def bench_engine(
+    preset: str = "case2",
+    rtol: float = 1e-9,
+    n_batch: int = 1000,
+    strides: int = 10,
+    *,
+    repeats: int = 5,
+    n_jobs: int = -1,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Time both engines on the same preset and tolerance.
+
+    Parameters
+    ----------
+    preset : str
+        Preset name (:func:`fowalk.params.preset`); the start is :func:`walking_start`.
+    rtol : float
+        Relative and absolute tolerance of both engines.
+    n_batch : int
+        Initial conditions in the batch run (perturbed copies of the first left-touchdown
+        state, seeded).
+    strides : int
+        Strides per run (``max_strides`` of the single runs, ``n_strides`` of the batch).
+    repeats : int
+        The fast single run is timed this many times (the minimum is reported).
+    n_jobs : int
+        Threads of the batch run (-1: all cores).
+    seed : int
+        Seed of the batch perturbations.
+
+    Returns
+    -------
+    dict
+        ``reference_s_per_stride``, ``engine_s_per_stride`` (``simulate_fast``, full output),
+        ``sections_s_per_stride`` (``strides_fast``), ``ratio`` (reference / engine),
+        ``ratio_sections``, ``batch_strides_per_s``, ``batch_n``, ``batch_outcomes`` (counts
+        by outcome), ``max_state_diff`` (largest |difference| of X, Y, VX, VY over all
+        event states and the final state; m and m/s), ``max_event_time_diff`` (s),
+        ``same_events``, ``compile_s`` (first-compile cost in this process; 0 if the engine
+        was already compiled), the settings and machine information.
+
+    Notes
+    -----
+    A stride is one clock period ``T`` of simulated time: seconds per stride = wall time /
+    (simulated time / T), for both engines on the same run.
+    """
+    from . import engine
+    from .simulate import simulate
+
+    p, y0, c0, t0 = walking_start(preset)
+    T = p.stride_time_s
+    kw = dict(t0=t0, duration=60.0 * T, max_strides=strides, rtol=rtol, atol=rtol)
+
+    compiled = engine._kernels.cache_info().currsize > 0
+    t = time.perf_counter()
+    engine.compile_engine()
+    compile_s = 0.0 if compiled else time.perf_counter() - t
+
+    t = time.perf_counter()
+    ref = simulate(p, y0, c0, **kw)
+    ref_wall = time.perf_counter() - t
+    n_ref = (ref.t[-1] - t0) / T
+
+    fast_wall = math.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fast = engine.simulate_fast(p, y0, c0, **kw)
+        fast_wall = min(fast_wall, time.perf_counter() - t)
+    n_fast = (fast.t[-1] - t0) / T
+
+    pv = p.vector()
+    sec_wall = math.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        sec = engine.strides_fast(pv, p.model, y0, c0, t0, strides + 1, rtol=rtol)
+        sec_wall = min(sec_wall, time.perf_counter() - t)
+    n_sec = (sec.section_times[-1] - t0) / T
+
+    same = [(e.leg, e.name) for e in fast.events] == [(e.leg, e.name) for e in ref.events]
+    dy = [np.abs(fast.y_final[:4] - ref.y_final[:4]).max()]
+    dt = [0.0]
+    if same:
+        for a, b in zip(fast.events, ref.events, strict=True):
+            dy.append(np.abs(a.y_after[:4] - b.y_after[:4]).max())
+            dt.append(abs(a.t - b.t))
+
+    # batch: perturbed copies of the state just after the first left touchdown
+    rng = np.random.default_rng(seed)
+    y_sec = sec.section_states[1]
+    ys = np.tile(y_sec, (n_batch, 1))
+    ys[:, S.VX] += rng.normal(0.0, 0.02, n_batch)
+    ys[:, S.Y] += rng.normal(0.0, 0.002, n_batch)
+    c_sec = tuple(int(c) for c in sec.section_contacts[1])
+    t_sec = float(sec.section_times[1])
+    t = time.perf_counter()
+    batch = engine.simulate_batch(p, ys, c_sec, t0=t_sec, n_strides=strides, n_jobs=n_jobs,
+                                  rtol=rtol)  # fmt: skip
+    batch_wall = time.perf_counter() - t
+    done = np.nansum(batch.stride_times) / T  # strides actually simulated (falls end early)
+
+    out: dict[str, Any] = {
+        "preset": preset,
+        "rtol": rtol,
+        "strides": strides,
+        "reference_s_per_stride": ref_wall / n_ref,
+        "engine_s_per_stride": fast_wall / n_fast,
+        "sections_s_per_stride": sec_wall / n_sec,
+        "ratio": (ref_wall / n_ref) / (fast_wall / n_fast),
+        "ratio_sections": (ref_wall / n_ref) / (sec_wall / n_sec),
+        "batch_n": n_batch,
+        "batch_wall_s": batch_wall,
+        "batch_strides_per_s": done / batch_wall,
+        "batch_outcomes": {
+            o.value: int((batch.outcomes == i).sum()) for i, o in enumerate(engine.OUTCOMES)
+        },
+        "max_state_diff": float(max(dy)),
+        "max_event_time_diff": float(max(dt)),
+        "same_events": bool(same),
+        "reference_steps": int(ref.n_steps),
+        "engine_steps": int(fast.n_steps),
+        "compile_s": compile_s,
+    }
+    out.update(_machine())
+    return out

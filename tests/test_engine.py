@@ -1,0 +1,206 @@
+"""The compiled engine (fowalk.engine) against the reference engine (fowalk.simulate).
+
+The engine is compiled once per session (module fixture, ~30-45 s on a loaded 2-core
+machine); the reference runs at rtol = atol = 1e-12 take a few seconds in all.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from fowalk import engine
+from fowalk.equations import N_STATE, Contact, S
+from fowalk.hybrid import Outcome
+from fowalk.params import N_PARAMS, preset
+from fowalk.simulate import simulate
+
+TOL = 1e-12
+POS_VEL = [S.X, S.Y, S.VX, S.VY]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def compiled() -> float:
+    return engine.compile_engine()
+
+
+def start(name: str) -> tuple:
+    """Walking start: mid-stride (ankle, point-foot) or single support at mid-stance (bslip)."""
+    p = preset(name)
+    y0 = np.zeros(N_STATE)
+    if name == "bslip":
+        # Y = L0 sin(69 deg) + 0.02 with vx = 1.1 drifts into a degenerate gait with both legs
+        # moving in lock-step (exactly simultaneous events of both legs, whose order is
+        # arbitrary); from Y = 0.99 the bslip preset takes 10 irregular but distinct strides.
+        y0[S.Y] = 0.99
+        y0[S.VX] = 1.1
+        return p, y0, (Contact.STANCE, Contact.SWING), 0.0
+    y0[S.Y] = 0.95
+    y0[S.VX] = 1.15
+    y0[S.R_TAU] = 0.1
+    y0[S.R_ANGLE0] = -0.3
+    c = Contact.FLAT if p.model == "ankle" else Contact.STANCE
+    return p, y0, (c, Contact.SWING), 0.25 * p.stride_time_s
+
+
+def both(p, y0, c0, **kw):
+    return engine.simulate_fast(p, y0, c0, **kw), simulate(p, y0, c0, **kw)
+
+
+def assert_same_run(fast, ref, *, t_tol=1e-9, y_tol=1e-8) -> None:
+    assert fast.engine == "fast"
+    assert fast.status is ref.status, (fast.message, ref.message)
+    assert fast.message == ref.message
+    seq_f = [(e.leg, e.name, e.contacts_before, e.contacts_after) for e in fast.events]
+    seq_r = [(e.leg, e.name, e.contacts_before, e.contacts_after) for e in ref.events]
+    assert seq_f == seq_r
+    dt = np.array([a.t - b.t for a, b in zip(fast.events, ref.events, strict=True)])
+    assert np.abs(dt).max(initial=0.0) <= t_tol
+    for a, b in zip(fast.events, ref.events, strict=True):
+        np.testing.assert_allclose(a.y_before[POS_VEL], b.y_before[POS_VEL], rtol=0, atol=y_tol)
+        np.testing.assert_allclose(a.y_after[POS_VEL], b.y_after[POS_VEL], rtol=0, atol=y_tol)
+    np.testing.assert_allclose(fast.y_final[POS_VEL], ref.y_final[POS_VEL], rtol=0, atol=y_tol)
+    # same contact sequence along the run and the uniform grid is the same (it is)
+    assert fast.contacts_final == ref.contacts_final
+
+
+@pytest.mark.parametrize("name", ["case1", "case2", "case3", "point-foot", "bslip"])
+def test_agrees_with_reference_10_strides(name: str) -> None:
+    p, y0, c0, t0 = start(name)
+    fast, ref = both(p, y0, c0, t0=t0, duration=40.0, max_strides=10, rtol=TOL, atol=TOL)
+    assert_same_run(fast, ref)
+    assert len(ref.events) >= 4
+    if name in ("case1", "case2", "bslip"):  # these walk 10 strides from the start above
+        assert ref.status is Outcome.OK
+        assert sum(e.name == "touchdown" and e.leg == 0 for e in ref.events) == 11
+
+
+def test_case2_walks_periodically() -> None:
+    p, y0, c0, t0 = start("case2")
+    fast, ref = both(p, y0, c0, t0=t0, duration=40.0, max_strides=10, rtol=TOL, atol=TOL)
+    td = [e for e in fast.events if e.name == "touchdown" and e.leg == 0]
+    speeds = np.diff([e.y_after[S.X] for e in td]) / np.diff([e.t for e in td])
+    assert abs(speeds[-1] - 1.195) < 0.01
+    # same samples: the uniform grid plus both sides of every event
+    assert fast.t.shape == ref.t.shape
+    np.testing.assert_allclose(fast.t, ref.t, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(fast.contacts, ref.contacts)
+    np.testing.assert_allclose(fast.y[:, POS_VEL], ref.y[:, POS_VEL], rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize(
+    "case, expected",
+    [("standing", Outcome.FELL), ("zeno", Outcome.ZENO), ("strict", Outcome.NONPHYSICAL)],
+)
+def test_failures_detected_identically(case: str, expected: Outcome) -> None:
+    p, y0, c0, t0 = start("case2")
+    if case == "standing":  # standing start at rest: the walker collapses
+        y0, c0, t0 = None, None, 0.0
+    elif case == "zeno":  # at most 4 event batches per stride time
+        p = dataclasses.replace(p, max_events_per_stride=4.0)
+    else:  # walking backwards over a flat foot: the toe pulls
+        p = dataclasses.replace(p, strict_contact=True, strict_tol_bw=0.01)
+        y0[S.VX] = -0.3
+    fast, ref = both(p, y0, c0, t0=t0, duration=6.0, rtol=1e-11, atol=1e-11)
+    assert ref.status is expected
+    assert_same_run(fast, ref)
+
+
+def test_strides_fast_matches_simulate_fast() -> None:
+    p, y0, c0, t0 = start("case2")
+    res = engine.strides_fast(p.vector(), "ankle", y0, c0, t0, 5, rtol=1e-10)
+    sim = engine.simulate_fast(p, y0, c0, t0=t0, duration=40.0, rtol=1e-10, atol=1e-10,
+                               max_strides=4)  # fmt: skip
+    td = [e for e in sim.events if e.name == "touchdown" and e.leg == 0]
+    assert res.status is Outcome.OK
+    assert res.section_states.shape == (6, N_STATE)
+    np.testing.assert_array_equal(res.section_states[0], y0)
+    np.testing.assert_allclose(res.section_times[1:], [e.t for e in td], atol=1e-12)
+    np.testing.assert_allclose(res.section_states[1:], [e.y_after for e in td], atol=1e-10)
+    assert res.stride_speeds.shape == (5,)
+    assert res.event_times.shape == (len(sim.events),)
+
+
+def test_batch_shapes_and_values() -> None:
+    p, y0, c0, t0 = start("case2")
+    sec = engine.strides_fast(p.vector(), 0, y0, c0, t0, 1, rtol=1e-9)
+    ys = np.tile(sec.section_states[1], (5, 1))
+    ys[:, S.VX] += np.linspace(-0.05, 0.05, 5)
+    ys[4, S.VY] = -3.0  # this one falls in its second stride
+    c1 = tuple(int(c) for c in sec.section_contacts[1])
+    t1 = float(sec.section_times[1])
+    b = engine.simulate_batch(p, ys, c1, t0=t1, n_strides=3, n_jobs=2)
+    assert b.section_states.shape == (5, 4, N_STATE)
+    assert b.outcomes.shape == (5,)
+    assert b.stride_speeds.shape == (5, 3)
+    assert b.stride_times.shape == (5, 3)
+    assert b.status(4) is Outcome.FELL and b.outcomes[4] == 1
+    assert np.isnan(b.section_states[4, -1]).all()
+    for i in (0, 2):
+        one = engine.strides_fast(p.vector(), 0, ys[i], c1, t1, 3, rtol=1e-9)
+        np.testing.assert_array_equal(b.section_states[i], one.section_states)
+        np.testing.assert_array_equal(b.stride_speeds[i], one.stride_speeds)
+    # one thread gives the same numbers
+    b1 = engine.simulate_batch(p, ys, c1, t0=t1, n_strides=3, n_jobs=1)
+    np.testing.assert_array_equal(b1.section_states, b.section_states)
+    # shape errors name the argument and both shapes
+    with pytest.raises(ValueError, match=r"y0s has shape \(16,\); expected \(N, 16\)"):
+        engine.simulate_batch(p, ys[0], c1, t0=t1, n_strides=3)
+    with pytest.raises(ValueError, match=r"params_or_list has shape \(3, \d+\)"):
+        engine.simulate_batch(np.zeros((3, N_PARAMS)), ys, c1, t0=t1, n_strides=3)
+    with pytest.raises(
+        ValueError, match=r"contacts0 has shape \(3, 2\); expected \(2,\) or \(5, 2\)"
+    ):
+        engine.simulate_batch(p, ys, np.ones((3, 2), int), t0=t1, n_strides=3)
+    with pytest.raises(ValueError, match="params_or_list has 2 entries"):
+        engine.simulate_batch([p, p], ys, c1, t0=t1, n_strides=3)
+
+
+def test_parameter_change_changes_result() -> None:
+    """Parameters are runtime values: nothing is frozen into the compiled code."""
+    p, y0, c0, t0 = start("case2")
+    q = dataclasses.replace(p, k_ss_Npm=15000.0)
+    a = engine.strides_fast(p.vector(), 0, y0, c0, t0, 3)
+    b = engine.strides_fast(q.vector(), 0, y0, c0, t0, 3)
+    a2 = engine.strides_fast(p.vector(), 0, y0, c0, t0, 3)
+    assert np.abs(a.section_states[-1] - b.section_states[-1]).max() > 1e-3
+    np.testing.assert_array_equal(a.section_states, a2.section_states)
+    # per-run parameter sets in one batch
+    batch = engine.simulate_batch(np.stack([p.vector(), q.vector()]), np.stack([y0, y0]), c0,
+                                  t0=t0, n_strides=3, rtol=1e-10)  # fmt: skip
+    np.testing.assert_array_equal(batch.section_states[0], a.section_states)
+    np.testing.assert_array_equal(batch.section_states[1], b.section_states)
+    # and the reference agrees that the change matters by the same amount
+    ra = simulate(q, y0, c0, t0=t0, duration=20.0, max_strides=2, rtol=1e-10, atol=1e-10)
+    td = [e for e in ra.events if e.name == "touchdown" and e.leg == 0]
+    np.testing.assert_allclose(td[-1].y_after[POS_VEL], b.section_states[-1][POS_VEL], atol=1e-6)
+
+
+def test_tables_follow_hybrid() -> None:
+    """The compiled guard sets and transition table are generated from fowalk.hybrid."""
+    from fowalk import hybrid
+
+    tab = engine._tables()
+    for strict in (False, True):
+        for cl in Contact:
+            for cr in Contact:
+                gs = hybrid.active_guards((cl, cr), np.zeros(N_PARAMS), strict=strict)
+                n = tab["G_N"][int(strict), cl, cr]
+                names = [engine.GUARD_NAMES[c] for c in tab["G_CODE"][int(strict), cl, cr, :n]]
+                assert names == [g.name for g in gs]
+    for m, model in enumerate(("ankle", "point-foot", "bslip")):
+        for (c, ev), (nxt, _) in hybrid.TRANSITIONS[model].items():
+            assert tab["TR_NEXT"][m, c, engine.GUARD_NAMES.index(ev)] == nxt
+        assert (tab["TR_NEXT"][m] >= 0).sum() == len(hybrid.TRANSITIONS[model])
+
+
+def test_input_errors() -> None:
+    p, y0, c0, t0 = start("case2")
+    with pytest.raises(ValueError, match=r"y0 has shape \(3,\); expected \(16,\)"):
+        engine.simulate_fast(p, np.zeros(3))
+    with pytest.raises(ValueError, match="model_code"):
+        engine.strides_fast(p.vector(), "bslip", y0, c0, t0, 2)
+    with pytest.raises(ValueError, match=r"pvec has shape \(3,\)"):
+        engine.strides_fast(np.zeros(3), 0, y0, c0, t0, 2)
