@@ -181,9 +181,10 @@ def standing_state(p: np.ndarray) -> np.ndarray:
 
 
 def midstride_state(params) -> tuple[float, np.ndarray, tuple[Contact, Contact]]:
-    """A mid-stride start: left foot flat (or point stance) under the mass at a quarter
-    period, right leg swinging; height 0.95 L0, forward speed 1.15 m/s (MODEL_NOTES Sec. 3,
-    the initial condition from which the reference prototype walks).
+    """A mid-stride start: left foot flat (or point stance) under the mass at left-leg
+    clock phase 0.25 (whatever ``clock_phase0`` is), right leg swinging; height 0.95 L0,
+    forward speed 1.15 m/s (MODEL_NOTES Sec. 3: the initial condition from which the
+    reference prototype walks).
 
     Returns ``(t0, y0, contacts0)``.
     """
@@ -196,4 +197,4 @@ def midstride_state(params) -> tuple[float, np.ndarray, tuple[Contact, Contact]]
     y[S.R_TAU] = 0.1
     y[S.R_ANGLE0] = -0.3
     c = FLAT if params.model == "ankle" else STANCE
-    return 0.25 * p[P.T], y, (c, SWING)
+    return ((0.25 - p[P.PHASE0]) % 1.0) * p[P.T], y, (c, SWING)
