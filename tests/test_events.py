@@ -16,8 +16,15 @@ from scipy.optimize import brentq
 
 from fowalk.backend import build
 from fowalk.equations import FLAT, N_PHYS, STANCE, STANCE_FIELDS, SWING, TOE, S, slot
-from fowalk.hybrid import TRANSITIONS, Outcome
-from fowalk.params import P, ParameterError, WalkerParams, preset, retraction_coefficients
+from fowalk.hybrid import TRANSITIONS, Outcome, midstride_state
+from fowalk.params import (
+    P,
+    ParameterError,
+    WalkerParams,
+    on_gait,
+    preset,
+    retraction_coefficients,
+)
 from fowalk.simulate import simulate
 
 PY = build("python")
@@ -37,11 +44,10 @@ GUARDS = {
 # Walks
 # ---------------------------------------------------------------------------------------
 def _case2_walk():
-    p = preset("case2")
+    p = on_gait(preset("case2"))  # mid-stride start: no start-up speed ramp
+    t0, y0, c0 = midstride_state(p)
     T = p.stride_time_s
-    y0 = np.zeros(len(S))
-    y0[S.Y], y0[S.VX], y0[S.R_TAU], y0[S.R_ANGLE0] = 0.95, 1.15, 0.1, -0.3
-    return simulate(p, y0, (FLAT, SWING), t0=0.25 * T, duration=10.2 * T, rtol=1e-11, atol=1e-11)
+    return simulate(p, y0, c0, t0=t0, duration=10.2 * T, rtol=1e-11, atol=1e-11)
 
 
 def bslip_apex_state(p: WalkerParams, y0: float, energy: float = 816.0) -> np.ndarray:
@@ -172,7 +178,8 @@ def test_touchdown_and_heel_off_resets(walk):
 # Retraction profile
 # ---------------------------------------------------------------------------------------
 def _params(stitch: float) -> WalkerParams:
-    return dataclasses.replace(preset("case2"), retraction_stitch_phase=stitch)
+    # clock phase 0 at t = 0, so that times below map directly to phases
+    return dataclasses.replace(preset("case2"), retraction_stitch_phase=stitch, clock_phase0=0.0)
 
 
 def _rl(p: WalkerParams, t) -> tuple[np.ndarray, np.ndarray]:
@@ -208,7 +215,7 @@ def test_symmetric_coefficients_closed_form():
 
 
 def test_rest_length_first_half_and_clock_offset():
-    p = preset("case2")
+    p = _params(0.75)
     T = p.stride_time_s
     t = np.linspace(0.0, 0.5 * T, 5001)
     ld, dld = _rl(p, t)

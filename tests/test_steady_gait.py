@@ -13,15 +13,15 @@ import pytest
 
 from fowalk.backend import build
 from fowalk.equations import FLAT, N_STATE, STANCE, SWING, TOE, S
-from fowalk.hybrid import Outcome, leg_contacts
+from fowalk.hybrid import Outcome, leg_contacts, midstride_state
 from fowalk.measures import stride_measures, summary
-from fowalk.params import P, preset
+from fowalk.params import P, on_gait, preset
 from fowalk.simulate import simulate
 
 PY = build("python")
 NP = build("numpy")
 FINE_DT = 1e-4  # s, output grid for the trapezoid checks
-DURATION = {"case2": 30.0, "case1": 70.0, "case3": 30.0}
+DURATION = {"case2": 30.0, "case1": 70.0, "case3": 70.0}  # s: case1/3 settle slowly
 
 
 def mid_stride_ic() -> np.ndarray:
@@ -33,13 +33,14 @@ def mid_stride_ic() -> np.ndarray:
 @pytest.fixture(scope="module", params=["case2", "case1", "case3"])
 def walk(request):
     name = request.param
-    p = preset(name)
-    T = p.stride_time_s
+    p = on_gait(preset(name))  # mid-stride start: no start-up speed ramp
+    t0, y0, c0 = midstride_state(p)
+    np.testing.assert_array_equal(y0[: len(mid_stride_ic())], mid_stride_ic())
     r = simulate(
         p,
-        mid_stride_ic(),
-        (FLAT, SWING),
-        t0=0.25 * T,
+        y0,
+        c0,
+        t0=t0,
         duration=DURATION[name],
         rtol=1e-11,
         atol=1e-11,

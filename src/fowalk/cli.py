@@ -46,6 +46,9 @@ def _run(p, args: argparse.Namespace):
     from .hybrid import midstride_state
 
     if args.from_midstride:
+        from .params import on_gait
+
+        p = on_gait(p)  # the start-up speed ramp is for standing starts
         t0, y0, c0 = midstride_state(p)
     else:
         t0, y0, c0 = 0.0, None, None
@@ -326,7 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--from-standing", action="store_true", help="start standing at rest (the default)"
     )
     start.add_argument("--from-midstride", action="store_true", help="start mid-stride at 1.15 m/s")
-    sp.add_argument("--engine", choices=["reference", "fast"], default=_engine_default())
+    sp.add_argument("--engine", choices=["reference", "fast"], default="reference")
     sp.add_argument("--rtol", type=float, default=1e-10, help="integrator tolerance")
     sp.add_argument("--out", metavar="RUN.npz", help="save the run")
     sp.add_argument(

@@ -35,6 +35,7 @@ __all__ = [
     "ParameterError",
     "WalkerParams",
     "load_overrides",
+    "on_gait",
     "preset",
     "retraction_coefficients",
     "with_overrides",
@@ -398,8 +399,34 @@ def _vector_cached(p: WalkerParams) -> np.ndarray:
 # ---------------------------------------------------------------------------------------
 # Presets
 # ---------------------------------------------------------------------------------------
+#: Start-up from standing shared by all presets (chosen here, docs/model.md "Walking from
+#: standing"; the paper only says it started from standing and first reached ~0.8 m/s).
+#: clock_phase0 = 0.95: the left leg starts re-extending (it lets go at t = 0 and lands at
+#: once), the right leg in late stance; a slow desired-speed ramp 0.2 -> 1.2 m/s (held 5 s,
+#: then 35 s linear) lets the walker track its slow gaits up to the 1.2 m/s gait without
+#: flight. With clock_phase0 = 0 no flight-free start was found. For a run that starts
+#: on the gait (mid-stride initial condition) override these with
+#: ``clock_phase0=0, startup_speed_mps=1.2, startup_hold_s=0, startup_ramp_s=0``.
+_STARTUP: dict[str, float] = dict(
+    clock_phase0=0.95,
+    speed_target_mps=1.2,
+    startup_speed_mps=0.2,
+    startup_hold_s=5.0,
+    startup_ramp_s=35.0,
+)
+
+#: Foot-placement velocity gain kv per case (the paper: gains "manually tuned to stabilize
+#: walking at ~1.2 m/s"). ke = 0.2 s and offset 0 for all cases (MODEL_NOTES reading).
+#: kv is the value on the grid 0.25, 0.26, ..., 0.30 s whose gait (mid-stride initial
+#: condition, 30 s) is closest to 1.20 m/s: case 1 0.26 (1.197 m/s; 0.30 gives 1.111),
+#: case 2 0.30 (1.195, the MODEL_NOTES prototype), case 3 0.28 (1.219; 0.30 falls).
+_FP_KV = {1: 0.26, 2: 0.30, 3: 0.28}
+
+
 def _table1(case: int, **kw: Any) -> WalkerParams:
-    # Semasinghe & Rezazadeh, Table 1 (1.2 m/s): k TD/SS/PO, zeta TD/SS/PO, ankle TD/SS.
+    # Semasinghe & Rezazadeh, Table 1 (1.2 m/s): m, L0, T, theta_po, t_po, k TD/SS/PO,
+    # zeta TD/SS/PO, ankle TD/SS. Everything else: field defaults (MODEL_NOTES "one reading
+    # known to walk") plus the start-up and foot-placement choices above (docs/model.md).
     k = {
         1: (14000.0, 14000.0, 14000.0),
         2: (9000.0, 14000.0, 14000.0),
@@ -421,6 +448,10 @@ def _table1(case: int, **kw: Any) -> WalkerParams:
         zeta_po=0.1,
         ka_td_Nmprad=200.0,
         ka_ss_Nmprad=ka_ss[case],
+        fp_kv=_FP_KV[case],
+        fp_ke=0.2,
+        fp_offset_m=0.0,
+        **_STARTUP,
     )
     base.update(kw)
     return WalkerParams(**base)
@@ -453,7 +484,10 @@ def _bslip() -> WalkerParams:
 
 
 #: Named presets: ``case1``-``case3`` (Table 1, ankle model), ``point-foot`` (the paper's
-#: baseline with Case 2 values), ``bslip`` (Geyer et al. 2006).
+#: baseline with Case 2 values: Table 1 damping kept, case-2 gains and the shared start-up;
+#: no 1.2 m/s gait was found for it, see docs/model.md), ``bslip`` (Geyer et al. 2006).
+#: Status from standing (docs/model.md): only ``case2`` reaches 1.20 +- 0.03 m/s; ``case1``,
+#: ``case3`` and ``point-foot`` fall during the start-up.
 PRESETS: dict[str, Any] = {
     "case1": lambda: _table1(1),
     "case2": lambda: _table1(2),
@@ -461,6 +495,17 @@ PRESETS: dict[str, Any] = {
     "point-foot": lambda: _table1(2, model="point-foot"),
     "bslip": _bslip,
 }
+
+
+def on_gait(p: WalkerParams) -> WalkerParams:
+    """``p`` without its start-up schedule: the desired speed is the target from t = 0.
+
+    For runs that start on the gait (mid-stride) rather than from standing; the clock
+    phase is kept, so the gait is the same up to a shift in time.
+    """
+    return dataclasses.replace(
+        p, startup_speed_mps=p.speed_target_mps, startup_hold_s=0.0, startup_ramp_s=0.0
+    )
 
 
 def preset(name: str) -> WalkerParams:

@@ -51,7 +51,7 @@ from .equations import N_PHYS, TOE, slot
 from .floquet import FloquetResult, _sorted_eigs
 from .hybrid import TRANSITIONS
 from .orbits import Orbit, frozen_placement
-from .params import P, WalkerParams
+from .params import P, WalkerParams, on_gait
 from .returnmap import crossing_index
 from .saltation import _equation_reset, section_maps
 from .simulate import _phase_breaks, simulate
@@ -114,7 +114,10 @@ class ShootingProblem:
     def __init__(
         self, orbit: Orbit, params: WalkerParams | None = None, *, rtol: float = 1e-12
     ) -> None:
-        self.params = orbit.params if params is None else params
+        # After the start-up ramp the map is the same at every crossing; without the ramp
+        # (on_gait) the first crossing already is that map, and absolute times stay near
+        # 1 s instead of ~40 s, which keeps the event residuals resolvable to 1e-13.
+        self.params = on_gait(orbit.params if params is None else params)
         self.section = orbit.section
         self.model = self.params.model
         self.p = self.params.vector()

@@ -291,10 +291,11 @@ def simulate(
                 status = Outcome.ZENO
                 message = f"zeno at t = {tt:.6f} s: {len(recent)} events within one stride time"
                 return False
-            # chained events: unilateral contacts violated right after the reset
+            # chained events: unilateral contacts violated right after the reset, and
+            # (under strict contact) a toe that already pulls ends the run here
             pending = []
             for g in active_guards(contacts, p, strict=strict):
-                if g.chain:
+                if g.chain or g.kind == "nonphysical":
                     gv = g(tt, yy, p)
                     if gv < -ZERO_GUARD_TOL:
                         pending.append((g, gv))
@@ -307,6 +308,15 @@ def simulate(
         return True
 
     state = {"y": y}
+    # A unilateral contact already violated at the start (e.g. a standing leg whose rest
+    # length is shorter than the leg, clock_phase0 in the retraction window) lets go now.
+    initial = [
+        (g, g(t, y, p))
+        for g in active_guards(contacts, p, strict=strict)
+        if (g.chain or g.kind == "nonphysical") and g(t, y, p) < -ZERO_GUARD_TOL
+    ]
+    if initial and not handle_events(t, y, initial):
+        t_end = t
     # Arming of each leg's touchdown guard in the previous segment of the same swing.
     # A swing that starts armed (no arming window, as in the SLIP) has no arming edge.
     was_armed: dict[int, bool] = {}
