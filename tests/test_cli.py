@@ -47,7 +47,7 @@ def test_simulate_json_keys(tmp_path):
         (["simulate", "--params", "/nonexistent/p.toml"], "does not exist"),
         (["simulate", "--duration", "-5"], "--duration"),
         (["plot", "/nonexistent/run.npz"], "does not exist"),
-        (["orbit", "--preset", "bslip"], "bslip"),
+        (["simulate", "--rtol", "5"], "--rtol"),
     ],
 )
 def test_bad_input_exits_2(args, needle, capsys):

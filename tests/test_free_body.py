@@ -24,7 +24,7 @@ import pytest
 
 from fowalk.backend import build
 from fowalk.equations import FLAT, STANCE, STANCE_FIELDS, TOE, S, slot
-from fowalk.params import preset
+from fowalk.params import on_gait, preset
 
 NS = build("python")
 IDX = {name: i for i, name in enumerate(STANCE_FIELDS)}
@@ -103,10 +103,11 @@ def solve_toe(M, A, toe, F):
     return x[:2], x[2], x[3:5]
 
 
+# on_gait: the presets' own stance profiles (no start-up gain schedule) at every t
 PARAMS = {
-    "case2": preset("case2"),
+    "case2": on_gait(preset("case2")),
     "short-foot-td-neutral": dataclasses.replace(
-        preset("case3"), foot_length_m=0.18, ankle_reading="touchdown-neutral"
+        on_gait(preset("case3")), foot_length_m=0.18, ankle_reading="touchdown-neutral"
     ),
 }
 

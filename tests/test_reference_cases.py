@@ -22,7 +22,7 @@ from scipy.integrate import solve_ivp
 
 from fowalk.equations import FLAT, STANCE, S
 from fowalk.hybrid import Outcome
-from fowalk.params import preset
+from fowalk.params import on_gait, preset
 from fowalk.simulate import simulate
 
 TOL = 1e-12  # integrator tolerances of the engine runs
@@ -124,7 +124,8 @@ def vertical_params(name: str, **kw):
     z = 0.1
     base = dict(k_td_Npm=k, k_ss_Npm=k, k_po_Npm=k, zeta_td=z, zeta_ss=z, zeta_po=z)
     base.update(kw)
-    return dataclasses.replace(preset(name), **base)
+    # on_gait: no start-up schedule, so the stiffness is the constant one set here
+    return dataclasses.replace(on_gait(preset(name)), **base)
 
 
 def closed_form_hop(p, t: np.ndarray, t0: float, y0: float, v0: float) -> np.ndarray:

@@ -138,6 +138,7 @@ def stride_measures(result) -> list[StrideMeasures]:
     m, g = p[P.M], p[P.G]
     ev = result.events
     tds = [e for e in ev if e.name == "touchdown" and e.leg == 0]
+    index = {id(e): i for i, e in enumerate(ev)}
     d = result.derived
     t = result.t
     out = []
@@ -181,7 +182,10 @@ def stride_measures(result) -> list[StrideMeasures]:
         w_damp = yb[S.W_DAMP] - ya[S.W_DAMP]
         w_kmod = yb[S.W_KMOD] - ya[S.W_KMOD]
         w_ankle = yb[S.W_ANKLE] - ya[S.W_ANKLE]
-        rel = sum(e.released_J for e in ev if a.t <= e.t < b.t)
+        # energy booked by the resets after a's (its own is in the start state) up to and
+        # including b's (the end state is b's post-reset state)
+        ia, ib = index[id(a)], index[id(b)]
+        rel = sum(e.released_J for e in ev[ia + 1 : ib + 1])
         balance = dE + dV - (w_act + w_kmod - w_damp + w_ankle - rel)
         scale = abs(w_act) + abs(w_damp) + abs(w_kmod) + abs(w_ankle) + abs(rel) + abs(dE)
         imp = np.array([yb[S.IMP_X] - ya[S.IMP_X], yb[S.IMP_Y] - ya[S.IMP_Y]])

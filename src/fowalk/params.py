@@ -44,6 +44,10 @@ __all__ = [
 #: Model kinds sharing one set of code paths.
 MODELS = ("ankle", "point-foot", "bslip")
 ANKLE_READINGS = ("vertical-neutral", "touchdown-neutral")
+STARTUP_PROFILES = ("own", "case2")
+#: The Case 2 start-up schedule: Table 1 Case 2 leg stiffness TD/SS/PO (N/m), damping ratio
+#: TD/SS/PO, ankle stiffness TD/SS (N m/rad), and Case 2's placement gain k_v (s).
+CASE2_PROFILES = (9000.0, 14000.0, 14000.0, 0.01, 0.08, 0.1, 200.0, 440.0, 0.30)
 
 
 class ParameterError(ValueError):
@@ -133,6 +137,12 @@ class WalkerParams:
     startup_speed_mps: float = _f(1.2, "m/s", 0.0, 5.0, "desired speed at t = 0 (start-up ramp)")
     startup_hold_s: float = _f(0.0, "s", 0.0, 1e3, "time the start-up speed is held")
     startup_ramp_s: float = _f(0.0, "s", 0.0, 1e3, "duration of the linear ramp to the target")
+    startup_profiles: str = _choice(
+        "own",
+        STARTUP_PROFILES,
+        "stance profiles and placement gain kv until the start-up ramp ends: the "
+        "preset's own, or Case 2's (a start-up gain schedule, docs/model.md)",
+    )
     # --- swing leg -----------------------------------------------------------------------
     swing_end_phase: float = _f(
         0.85, "1", 0.5, 1.0, "clock phase at which the swing angle reaches its target"
@@ -296,6 +306,16 @@ class P(enum.IntEnum):
     STRICT = enum.auto()
     STRICT_TOL = enum.auto()  # N
     MAX_EVENTS = enum.auto()
+    STARTUP_C2 = enum.auto()  # 1: Case 2 stance profiles until the start-up ramp ends
+    C2_K_TD = enum.auto()
+    C2_K_SS = enum.auto()
+    C2_K_PO = enum.auto()
+    C2_Z_TD = enum.auto()
+    C2_Z_SS = enum.auto()
+    C2_Z_PO = enum.auto()
+    C2_KA_TD = enum.auto()
+    C2_KA_SS = enum.auto()
+    C2_FP_KV = enum.auto()
     RET1 = enum.auto()  # 6 coefficients of the first quintic, then 6 of the second
     RET2 = RET1 + 6
     _END = RET2 + 6
@@ -389,6 +409,8 @@ def _vector_cached(p: WalkerParams) -> np.ndarray:
     v[P.STRICT] = float(p.strict_contact)
     v[P.STRICT_TOL] = p.strict_tol_bw * p.weight_N
     v[P.MAX_EVENTS] = p.max_events_per_stride
+    v[P.STARTUP_C2] = STARTUP_PROFILES.index(p.startup_profiles)
+    v[P.C2_K_TD : P.C2_FP_KV + 1] = CASE2_PROFILES
     c1, c2 = retraction_coefficients(p.retraction_start_phase, p.retraction_stitch_phase)
     v[P.RET1 : P.RET1 + 6] = c1
     v[P.RET2 : P.RET2 + 6] = c2
@@ -449,6 +471,9 @@ def _table1(case: int, **kw: Any) -> WalkerParams:
         ka_td_Nmprad=200.0,
         ka_ss_Nmprad=ka_ss[case],
         fp_kv=_FP_KV[case],
+        # start-up gain schedule: Case 2's profiles and k_v until the ramp ends (a no-op
+        # for case 2); with their own, cases 1 and 3 fall during start-up (docs/model.md)
+        startup_profiles="case2",
         fp_ke=0.2,
         fp_offset_m=0.0,
         **_STARTUP,
@@ -498,13 +523,18 @@ PRESETS: dict[str, Any] = {
 
 
 def on_gait(p: WalkerParams) -> WalkerParams:
-    """``p`` without its start-up schedule: the desired speed is the target from t = 0.
+    """``p`` without its start-up schedule: the desired speed is the target from t = 0 and
+    the stance profiles are the preset's own (no start-up gain schedule).
 
     For runs that start on the gait (mid-stride) rather than from standing; the clock
     phase is kept, so the gait is the same up to a shift in time.
     """
     return dataclasses.replace(
-        p, startup_speed_mps=p.speed_target_mps, startup_hold_s=0.0, startup_ramp_s=0.0
+        p,
+        startup_speed_mps=p.speed_target_mps,
+        startup_hold_s=0.0,
+        startup_ramp_s=0.0,
+        startup_profiles="own",
     )
 
 

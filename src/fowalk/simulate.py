@@ -275,10 +275,11 @@ def simulate(
             record(tt, yy)
             for g, gv in pending:
                 before = contacts
-                released = 0.0
-                if contacts[g.leg] in (TOE, Contact.STANCE) and g.name in ("toe_off", "liftoff"):
-                    released = _spring_energy(tt, yy, p, g.leg, contacts[g.leg])
+                v_before = _spring_energy(tt, yy, p, g.leg, contacts[g.leg])
                 contacts, y_new = transition(model, contacts, g.leg, g.name, tt, yy, p)
+                # Spring energy the reset drops (lift-off of a loaded leg) or adds (a foot
+                # landing below the ground at an arming edge): booked in the ledger.
+                released = v_before - _spring_energy(tt, y_new, p, g.leg, contacts[g.leg])
                 events.append(Event(tt, g.leg, g.name, before, contacts, yy, y_new, gv, released))
                 if g.name == "touchdown" and g.leg == 0:
                     n_left_td += 1
@@ -320,8 +321,20 @@ def simulate(
     # Arming of each leg's touchdown guard in the previous segment of the same swing.
     # A swing that starts armed (no arming window, as in the SLIP) has no arming edge.
     was_armed: dict[int, bool] = {}
+    # The start-up gain schedule switches the stance stiffness at the end of the speed ramp
+    # (a breakpoint): the stored spring energy jumps there, and the jump is booked.
+    t_switch = p[P.V_HOLD] + p[P.V_RAMP] if p[P.STARTUP_C2] > 0.5 else math.inf
+    p_before = p.copy()
+    p_before[P.V_RAMP] += 1.0  # the same parameters with the switch not yet made
     while t < t_end - 1e-12:
         y = state["y"]
+        if abs(t - t_switch) <= 1e-9:
+            v_minus = sum(_spring_energy(t, y, p_before, leg, contacts[leg]) for leg in (0, 1))
+            v_plus = sum(_spring_energy(t, y, p, leg, contacts[leg]) for leg in (0, 1))
+            events.append(
+                Event(t, -1, "startup_switch", contacts, contacts, y, y, 0.0, v_minus - v_plus)
+            )
+            t_switch = math.inf
         guards = active_guards(contacts, p, strict=strict)
         tb = min(next_breakpoint(t, y, contacts, p, breaks), t_end)
         # A touchdown guard that becomes armed (at a breakpoint) with the foot already on
