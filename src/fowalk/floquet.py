@@ -17,7 +17,7 @@ import numpy as np
 
 from .orbits import Orbit, frozen_placement, map_jacobian
 
-__all__ = ["FloquetResult", "multipliers"]
+__all__ = ["FloquetResult", "multipliers", "stability"]
 
 
 @dataclass(frozen=True)
@@ -108,3 +108,29 @@ def multipliers(
     w, v = eig[h]
     study = {k: float(np.max(np.abs(e[0]))) for k, e in eig.items()}
     return FloquetResult(w, v, jacs[h], orbit.section.names, h, study, spread, feedback, info)
+
+
+def stability(mults: np.ndarray, section) -> dict:
+    """Stability verdict of a multiplier set on ``section``.
+
+    On a section with an energy coordinate (the conservative bslip apex) one multiplier is
+    the trivial 1 of the energy family: ``stable`` is then decided by the others
+    (``max_nontrivial_modulus``); otherwise by ``max_modulus``. Both are reported.
+    """
+    from .section import ENERGY
+
+    mults = np.asarray(mults, dtype=complex)
+    mods = np.abs(mults)
+    out: dict = {"max_modulus": float(mods.max())}
+    if ENERGY in tuple(section.index):
+        k = int(np.argmin(np.abs(mults - 1.0)))
+        rest = np.delete(mods, k)
+        out["trivial_multiplier"] = [float(mults[k].real), float(mults[k].imag)]
+        out["trivial_deviation"] = float(abs(mults[k] - 1.0))
+        out["max_nontrivial_modulus"] = float(rest.max()) if rest.size else 0.0
+        out["stable_defined_by"] = "max_nontrivial_modulus (the energy multiplier 1 excluded)"
+    else:
+        out["max_nontrivial_modulus"] = out["max_modulus"]
+        out["stable_defined_by"] = "max_modulus"
+    out["stable"] = bool(out["max_nontrivial_modulus"] < 1.0)
+    return out

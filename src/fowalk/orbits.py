@@ -1,9 +1,12 @@
 """Periodic gaits as fixed points of the return map: Newton on ``P(z) - z``.
 
 The orbit problem is the residual ``r(z) = P(z) - z`` that must vanish; Newton uses a
-central finite-difference Jacobian of ``P``. :func:`frozen_placement` turns an orbit's
-foot placement into a constant, which gives the same orbit under a different map (foot
-placement without feedback).
+central finite-difference Jacobian of ``P`` (steps scaled by :attr:`Section.scales`).
+On the bslip apex section the orbits form a one-parameter family (energy is conserved,
+``DP - I`` is singular); Newton then keeps the energy of the initial guess fixed
+(``fix``) and solves the remaining coordinates in the least-squares sense.
+:func:`frozen_placement` turns an orbit's foot placement into a constant, which gives the
+same orbit under a different map (foot placement without feedback).
 """
 
 from __future__ import annotations
@@ -14,16 +17,29 @@ from dataclasses import dataclass
 import numpy as np
 
 from .backend import build
-from .equations import S
+from .equations import STANCE, SWING, Contact, S
 from .hybrid import midstride_state
-from .params import WalkerParams
+from .params import WalkerParams, on_gait
 from .returnmap import crossing_index, stride_map
-from .section import Section, strobe_section
+from .section import ENERGY, EventSection, Section, make_section, strobe_section
 from .simulate import simulate
 
-__all__ = ["Orbit", "find_orbit", "frozen_placement", "initial_guess", "map_jacobian"]
+__all__ = [
+    "GEYER_ENERGY_J",
+    "Orbit",
+    "find_orbit",
+    "frozen_placement",
+    "guess_section",
+    "initial_guess",
+    "map_jacobian",
+]
 
 _py = build("python")
+
+#: System energy of the bslip walking orbit of Geyer, Seyfarth & Blickhan (2006), J.
+GEYER_ENERGY_J = 816.0
+#: Apex forward speed (m/s) of the symmetric guess at that energy (Geyer et al.: ~1.1 m/s).
+GEYER_APEX_SPEED = 1.1
 
 
 @dataclass(frozen=True)
@@ -38,12 +54,16 @@ class Orbit:
     iterations: int
     speed_mps: float
     message: str
+    return_time: float = float("nan")  # s between crossings (varies on event sections)
+    fixed: tuple[str, ...] = ()  # coordinates Newton held fixed (bslip: energy)
 
     @property
     def period_s(self) -> float:
-        return self.section.period
+        return self.return_time if np.isfinite(self.return_time) else self.section.period
 
     def to_dict(self) -> dict:
+        sec = self.section
+        event = isinstance(sec, EventSection)
         return {
             "converged": self.converged,
             "residual": self.residual,
@@ -51,13 +71,50 @@ class Orbit:
             "mean_speed": self.speed_mps,
             "period": self.period_s,
             "section": {
-                "names": list(self.section.names),
-                "units": list(self.section.units),
-                "phase": self.section.phase,
+                "kind": sec.kind,
+                "names": list(sec.names),
+                "units": list(sec.units),
+                "phase": None if event else sec.phase,
+                "contacts": [Contact(int(c)).name.lower() for c in sec.contacts],
+                "derived": list(sec.derived) if event else [],
                 "fixed_point": [float(v) for v in self.z],
+                "held_fixed_by_newton": list(self.fixed),
             },
             "message": self.message,
         }
+
+
+def _walk(params, t0, y0, c0, duration, rtol, engine):
+    """Walk from ``(t0, y0, c0)`` (``y0 = None``: standing) with the chosen engine.
+
+    The fast engine does not (yet) let a unilateral contact that is violated at ``t = 0``
+    go at once, as the reference engine does for the standing start; so the start-up
+    runs on the reference engine up to the first left touchdown (at most one clock
+    period) and continues fast.
+    """
+    if engine == "reference":
+        return simulate(params, y0, c0, t0=t0, duration=duration, rtol=rtol, atol=rtol)
+    if engine != "fast":
+        raise ValueError(f"engine = {engine!r} is not valid; choose reference or fast")
+    from .engine import simulate_fast
+
+    head = min(duration, params.stride_time_s)  # the let-go happens at t0 only
+    r0 = simulate(params, y0, c0, t0=t0, duration=head, rtol=rtol, atol=rtol,
+                  max_strides=0, sample_dt=head)  # fmt: skip
+    t1 = float(r0.t[-1])
+    if not r0.ok or t1 >= t0 + duration - 1e-12:
+        return r0
+    r = simulate_fast(params, r0.y_final, r0.contacts_final, t0=t1,
+                      duration=t0 + duration - t1, rtol=rtol, atol=rtol)  # fmt: skip
+    return dataclasses.replace(r, events=r0.events + r.events)
+
+
+def _starts(params: WalkerParams, start: str):
+    if start == "standing":
+        return 0.0, None, None
+    if start == "midstride":
+        return midstride_state(params)
+    raise ValueError(f"start = {start!r} is not valid; choose auto, standing or midstride")
 
 
 def initial_guess(
@@ -67,32 +124,127 @@ def initial_guess(
     start: str = "auto",
     duration: float = 60.0,
     rtol: float = 1e-9,
+    engine: str = "reference",
 ) -> np.ndarray:
     """Section state after walking ``duration`` s from standing (or from mid-stride).
 
     The standing start is the documented start-up of ``docs/model.md``; its end state is
     the steady gait the orbit solver refines. ``start="auto"`` tries standing, then the
-    mid-stride start of :func:`fowalk.hybrid.midstride_state`.
+    mid-stride start of :func:`fowalk.hybrid.midstride_state`; on the apex section it
+    falls back to the symmetric apex (foot under the mass) at the Geyer energy
+    :data:`GEYER_ENERGY_J` with apex speed :data:`GEYER_APEX_SPEED` (``start="apex"``).
+    On an event section the last crossing of the walk is taken (for the apex, the
+    sample of left single support nearest to ``vy = 0`` from above: Newton refines it).
     """
     if start == "auto":
-        try:
-            return initial_guess(params, section, start="standing", duration=duration, rtol=rtol)
-        except RuntimeError:
-            return initial_guess(params, section, start="midstride", duration=duration, rtol=rtol)
-    if start == "standing":
-        t0, y0, c0 = 0.0, None, None
-    elif start == "midstride":
-        t0, y0, c0 = midstride_state(params)
-    else:
-        raise ValueError(f"start = {start!r} is not valid; choose standing or midstride")
+        starts = ["standing", "midstride"] + (["apex"] if section.kind == "apex" else [])
+        errors = []
+        for st in starts:
+            try:
+                return initial_guess(params, section, start=st, duration=duration, rtol=rtol,
+                                     engine=engine)  # fmt: skip
+            except RuntimeError as exc:
+                errors.append(str(exc))
+        raise RuntimeError("; ".join(errors))
+    if start == "apex":
+        if section.kind != "apex":
+            raise ValueError("start = 'apex' is only for the apex section")
+        return _apex_guess(params, section)
+    t0, y0, c0 = _starts(params, start)
+    if start == "midstride":
+        # the start-up speed ramp is for standing starts; after the ramp both give one map
+        params = on_gait(params)
+    if isinstance(section, EventSection):
+        return _event_guess(params, section, start, t0, y0, c0, duration, rtol, engine)
     n = max(crossing_index(params), int(np.ceil((t0 + duration) / section.period)))
-    r = simulate(params, y0, c0, t0=t0, duration=section.time(n) - t0, rtol=rtol, atol=rtol)
+    r = _walk(params, t0, y0, c0, section.time(n) - t0, rtol, engine)
     if not r.ok or r.contacts_final != tuple(section.contacts):
         raise RuntimeError(
             f"no initial guess: walking from the {start} start ended with {r.status.value} "
             f"({r.message}) in contacts {r.contacts_final}"
         )
     return section.from_state(r.y_final)
+
+
+def _event_guess(params, section, start, t0, y0, c0, duration, rtol, engine) -> np.ndarray:
+    r = _walk(params, t0, y0, c0, duration, rtol, engine)
+    what = f"walking from the {start} start ended with {r.status.value} ({r.message})"
+    if not r.ok:
+        raise RuntimeError(f"no initial guess: {what}")
+    if section.kind == "touchdown":
+        tds = [e for e in r.events if e.name == "touchdown" and e.leg == 0]
+        if not tds:
+            raise RuntimeError(f"no initial guess: {what} without a left touchdown")
+        e = tds[-1]
+        if tuple(e.contacts_after) != tuple(section.contacts):
+            found = tuple(Contact(int(c)).name for c in e.contacts_after)
+            raise RuntimeError(
+                f"no initial guess: the walk's left touchdowns land in contacts {found}, the "
+                f"section is for {tuple(Contact(int(c)).name for c in section.contacts)} "
+                "(build it with touchdown_section(params, right=...) or guess_section)"
+            )
+        return section.coords(e.t, e.y_after)
+    # apex: single-support samples (left stance, right swing) where vy changes sign
+    ss = np.all(r.contacts == np.array([STANCE, SWING]), axis=1)
+    vy = r.y[:, S.VY]
+    k = np.flatnonzero(ss[:-1] & ss[1:] & (vy[:-1] > 0.0) & (vy[1:] <= 0.0))
+    if k.size == 0 or r.t[k[-1]] < r.t[-1] - 5.0:
+        raise RuntimeError(f"no initial guess: {what} without a recent apex in left single "
+                           "support")  # fmt: skip
+    i = int(k[-1])
+    return section.coords(r.t[i], r.y[i])
+
+
+def _apex_guess(params: WalkerParams, section: Section) -> np.ndarray:
+    """Symmetric apex at GEYER_ENERGY_J: foot under the mass, vx = GEYER_APEX_SPEED."""
+    from scipy.optimize import brentq
+
+    from .section import energy
+
+    def miss(yy: float) -> float:
+        y = np.zeros(len(S))
+        y[S.Y], y[S.VX] = yy, GEYER_APEX_SPEED
+        return energy(params, y, section.contacts) - GEYER_ENERGY_J
+
+    # the upper root: between the static equilibrium L0 - m g / k (minimum of the energy
+    # at fixed speed) and the rest length
+    L0 = params.leg_length_m
+    y_ap = brentq(miss, L0 - params.weight_N / params.k_ss_Npm, L0)
+    z = np.zeros(section.dim)
+    z[section.names.index("y")] = y_ap
+    z[section.names.index("energy")] = GEYER_ENERGY_J
+    return z
+
+
+def guess_section(
+    params: WalkerParams,
+    kind: str | None = None,
+    *,
+    start: str = "auto",
+    engine: str = "reference",
+    rtol: float = 1e-9,
+) -> tuple[Section, np.ndarray]:
+    """The section ``kind`` (:func:`fowalk.section.make_section`) and an initial guess on
+    it; for ``touchdown`` the right leg's contact at the crossing is taken from the walk.
+    """
+    from .section import touchdown_section
+
+    section = make_section(params, kind)
+    if section.kind != "touchdown":
+        return section, initial_guess(params, section, start=start, engine=engine, rtol=rtol)
+    errors = []
+    for right in (None, Contact.TOE, Contact.SWING, Contact.FLAT, Contact.STANCE):
+        try:
+            sec = touchdown_section(params, right)
+        except ValueError:
+            continue
+        try:
+            return sec, initial_guess(params, sec, start=start, engine=engine, rtol=rtol)
+        except RuntimeError as exc:
+            errors.append(str(exc))
+            if "land in contacts" not in str(exc):
+                break
+    raise RuntimeError(errors[-1] if errors else "no touchdown section for this model")
 
 
 def map_jacobian(
@@ -104,17 +256,19 @@ def map_jacobian(
     engine: str = "reference",
     rtol: float = 1e-11,
 ) -> np.ndarray:
-    """Central finite-difference Jacobian ``dP/dz`` (shape ``(dim, dim)``)."""
+    """Central finite-difference Jacobian ``dP/dz`` (shape ``(dim, dim)``); the step
+    along coordinate ``j`` is ``step * section.scales[j]``."""
     n = section.dim
     J = np.empty((n, n))
+    scales = section.scales
     for j in range(n):
         e = np.zeros(n)
-        e[j] = step
+        e[j] = step * scales[j]
         fp = stride_map(z + e, params, section, engine=engine, rtol=rtol)
         fm = stride_map(z - e, params, section, engine=engine, rtol=rtol)
         if not (fp.ok and fm.ok):
             raise RuntimeError(f"stride failed while differentiating along {section.names[j]}")
-        J[:, j] = (fp.z - fm.z) / (2 * step)
+        J[:, j] = (fp.z - fm.z) / (2 * e[j])
     return J
 
 
@@ -128,43 +282,63 @@ def find_orbit(
     step: float = 1e-6,
     engine: str = "reference",
     rtol: float = 1e-11,
+    fix: tuple[str, ...] | None = None,
+    start: str = "auto",
 ) -> Orbit:
     """Newton's method on ``P(z) - z`` with a finite-difference Jacobian.
 
     Parameters
     ----------
     params : WalkerParams
-    section : Section, optional (default: stroboscopic at phase 0.3)
-    z0 : ndarray, optional (default: :func:`initial_guess`)
+    section : Section, optional
+        Default :func:`fowalk.section.make_section`: stroboscopic at phase 0.3 for the
+        clock-driven models, apex for bslip.
+    z0 : ndarray, optional (default: :func:`initial_guess` from ``start``, with ``engine``)
     tol : float
-        Convergence when ``max |P(z) - z| <= tol``.
+        Convergence when ``max |P(z) - z| <= tol`` (energy rows divided by ``m g L0``).
+    fix : tuple of str, optional
+        Coordinates held at their ``z0`` value (default: ``("energy",)`` on a section with
+        an energy coordinate, where the orbits form a family; else none). The Newton step
+        of the others solves all residual rows in the least-squares sense.
     """
-    section = strobe_section(params) if section is None else section
-    z = initial_guess(params, section) if z0 is None else np.array(z0, dtype=float)
+    section = make_section(params) if section is None else section
+    if z0 is None:
+        z = initial_guess(params, section, start=start, engine=engine)
+    else:
+        z = np.array(z0, dtype=float)
+    if fix is None:
+        fix = tuple(n for n, i in zip(section.names, section.index, strict=True) if i == ENERGY)
+    free = [k for k, n in enumerate(section.names) if n not in fix]
+    w = 1.0 / section.scales
     res = np.inf
     for it in range(max_iter + 1):
         m = stride_map(z, params, section, engine=engine, rtol=rtol)
         if not m.ok:
             return Orbit(
-                z, section, params, False, np.inf, it, np.nan, f"stride failed: {m.message}"
-            )
+                z, section, params, False, np.inf, it, np.nan, f"stride failed: {m.message}",
+                fixed=fix,
+            )  # fmt: skip
         r = m.z - z
-        res = float(np.max(np.abs(r)))
+        res = float(np.max(np.abs(r * w)))
         if res <= tol:
-            return Orbit(z, section, params, True, res, it, m.speed_mps, "converged")
+            return Orbit(z, section, params, True, res, it, m.speed_mps, "converged",
+                         m.return_time, fix)  # fmt: skip
         if it == max_iter:
             break
         J = map_jacobian(z, params, section, step=step, engine=engine, rtol=rtol)
-        dz = np.linalg.lstsq(J - np.eye(section.dim), -r, rcond=None)[0]
+        A = (J - np.eye(section.dim))[:, free]
+        dz = np.zeros(section.dim)
+        dz[free] = np.linalg.lstsq(A * w[:, None], -r * w, rcond=None)[0]
         # backtracking: accept the first step that reduces the residual
         lam = 1.0
         for _ in range(6):
             trial = stride_map(z + lam * dz, params, section, engine=engine, rtol=rtol)
-            if trial.ok and np.max(np.abs(trial.z - (z + lam * dz))) < res:
+            if trial.ok and np.max(np.abs((trial.z - (z + lam * dz)) * w)) < res:
                 break
             lam *= 0.5
         z = z + lam * dz
-    return Orbit(z, section, params, False, res, max_iter, np.nan, f"no convergence: {res:.2e}")
+    return Orbit(z, section, params, False, res, max_iter, np.nan, f"no convergence: {res:.2e}",
+                 fixed=fix)  # fmt: skip
 
 
 def frozen_placement(orbit: Orbit, *, rtol: float = 1e-11) -> tuple[WalkerParams, dict]:
@@ -259,3 +433,30 @@ def design_gait(
         "converged" if ok else f"no convergence: {res:.2e}",
     )  # fmt: skip
     return orbit, float(zc[n])
+
+
+def on_section(orbit: Orbit, section: Section, *, rtol: float = 1e-11, tol: float = 1e-10) -> Orbit:
+    """The same periodic gait on another section (strobe <-> touchdown), polished there.
+
+    One stride from the orbit's crossing is simulated (reference engine) and the first
+    crossing of ``section`` is taken as the initial guess of :func:`find_orbit`.
+    """
+    from .returnmap import section_start
+
+    p = orbit.params
+    t0, y0 = section_start(orbit.z, p, orbit.section)
+    T = p.stride_time_s
+    if section.kind == "touchdown":
+        r = simulate(p, y0, orbit.section.contacts, t0=t0, duration=3 * T, rtol=rtol,
+                     atol=rtol, max_strides=0, sample_dt=T)  # fmt: skip
+        z0 = section.coords(float(r.t[-1]), r.y_final)
+    elif section.kind == "strobe":
+        n = int(np.ceil(t0 / T - (section.phase - section.phase0) % 1.0 + 1e-9))
+        r = simulate(p, y0, orbit.section.contacts, t0=t0, duration=section.time(n) - t0,
+                     rtol=rtol, atol=rtol, sample_dt=T)  # fmt: skip
+        z0 = section.from_state(r.y_final)
+    else:
+        raise ValueError(f"section kind {section.kind!r}: only strobe and touchdown convert")
+    if not r.ok:
+        raise RuntimeError(f"no crossing of the {section.kind} section: {r.message}")
+    return find_orbit(p, section, z0, tol=tol, rtol=rtol)

@@ -69,8 +69,8 @@ from .equations import N_PHYS, N_STATE, STANCE, TOE, Contact, slot
 from .floquet import FloquetResult, _sorted_eigs
 from .orbits import Orbit, frozen_placement
 from .params import N_PARAMS, WalkerParams
-from .returnmap import crossing_index
-from .section import Section
+from .returnmap import crossing_index, event_map, section_start
+from .section import EventSection, Section
 from .simulate import _phase_breaks, next_breakpoint, simulate
 
 __all__ = [
@@ -431,9 +431,12 @@ def multipliers(
         if not feedback:
             params, info = frozen_placement(orbit, rtol=sim_rtol)
     tic = time.perf_counter()
-    fac = monodromy(orbit.z, params, orbit.section, rtol=rtol, sim_rtol=sim_rtol)
-    E, Pi = section_maps(orbit.section)
-    DP = Pi @ fac.monodromy @ E
+    if isinstance(orbit.section, EventSection):
+        fac, DP = event_factors(orbit.z, params, orbit.section, rtol=rtol, sim_rtol=sim_rtol)
+    else:
+        fac = monodromy(orbit.z, params, orbit.section, rtol=rtol, sim_rtol=sim_rtol)
+        E, Pi = section_maps(orbit.section)
+        DP = Pi @ fac.monodromy @ E
     w, v = _sorted_eigs(DP)
     info = {
         **info,
@@ -446,3 +449,126 @@ def multipliers(
         ],
     }
     return SaltationResult(w, v, DP, orbit.section.names, 0.0, {}, 0.0, feedback, info, fac)
+
+
+# ---------------------------------------------------------------------------------------
+# Event sections
+# ---------------------------------------------------------------------------------------
+def _fd(fun: Callable, x: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Central differences of a smooth map (used for the section charts only)."""
+    cols = []
+    for j in range(x.size):
+        e = np.zeros(x.size)
+        e[j] = h[j]
+        cols.append((np.asarray(fun(x + e)) - np.asarray(fun(x - e))) / (2.0 * h[j]))
+    return np.stack(cols, axis=-1)
+
+
+def event_factors(
+    z: np.ndarray,
+    params: WalkerParams,
+    section: EventSection,
+    *,
+    rtol: float = 1e-12,
+    sim_rtol: float = 1e-11,
+) -> tuple[SaltationFactors, np.ndarray]:
+    """Saltation product of the return map of an event section.
+
+    The crossing time depends on ``z`` at both ends. A perturbation ``dz`` starts the
+    stride at ``t0 + dt0`` (``dt0 = T d phase_l``) from ``y0(z + dz)``; compared with the
+    nominal trajectory at ``t0`` it is ``dy(t0) = (Y_z - f^+(t0) t_z) dz``. The product
+    ``Phi Xi ... Phi`` carries it to just before the final crossing (left touchdown, or
+    ``vy = 0`` for the apex, which has no reset: ``Xi = I``), where the crossing time
+    moves by ``dt1 = -g_y dy^- / (dg/dt)``; the section coordinates of the perturbed
+    crossing are ``z(t1 + dt1, y1 + Xi dy^- + f^+ dt1)``, so
+
+        DP = [C_y (Xi - f^+ g_y^T / gdot) - C_t g_y^T / gdot] M^- E,
+
+    with ``C_y, C_t`` the derivatives of :meth:`EventSection.coords` at ``(t1, y1)`` and
+    ``E = Y_z - f^+(t0) t_z`` those of :meth:`EventSection.start` (both smooth charts,
+    by central differences, step 1e-6 scaled).
+
+    Returns
+    -------
+    factors : SaltationFactors
+        ``monodromy`` is ``M^-`` (shape ``(N_PHYS, N_PHYS)``), the product up to just
+        before the final crossing; ``events`` ends with the crossing (``dg_dt``).
+    DP : ndarray, shape (dim, dim)
+    """
+    p = params.vector()
+    model = params.model
+    m = event_map(z, params, section, engine="reference", rtol=sim_rtol, keep=True)
+    if not m.ok:
+        raise RuntimeError(f"the stride from z did not return to the section: {m.message}")
+    tr = m.result
+    t0, y0 = tr.t0, tr.y0
+    h = 1e-6 * section.scales
+
+    def start(zz: np.ndarray) -> np.ndarray:
+        tt, yy = section_start(zz, params, section)
+        return np.append(yy[:N_PHYS], tt)
+
+    S0 = _fd(start, np.asarray(z, dtype=float), h)
+    f0 = np.array(casadi_mode(*section.contacts)(t0, y0[:N_PHYS], p)[0]).ravel()
+    E = S0[:N_PHYS] - np.outer(f0, S0[N_PHYS])
+    breaks = _phase_breaks(p)
+    M = np.eye(N_PHYS)
+    segments, events = [], []
+    t, y, contacts = t0, np.array(y0[:N_PHYS]), tuple(int(c) for c in section.contacts)
+    evs = list(tr.events)
+    final = None  # (Xi, g_y, gdot, f_plus) of the crossing
+    if section.kind == "touchdown":
+        last = max(i for i, e in enumerate(evs) if e.name == "touchdown" and e.leg == 0)
+        if last != len(evs) - 1:
+            raise NotImplementedError("events simultaneous with the section's touchdown")
+    for i, e in enumerate(evs):
+        if e.t > t:
+            y_end, Phi, n = _flow_jacobian(contacts, t, e.t, y, p, breaks, rtol, rtol)
+            M = Phi @ M
+            segments.append(
+                {"t_start": t, "t_end": e.t, "contacts": contacts, "Phi": Phi, "n_pieces": n}
+            )
+        else:
+            y_end = y
+        Xi, info = saltation_matrix(
+            model, e.contacts_before, e.contacts_after, e.name, e.leg, e.t, e.y_before, p
+        )
+        drift = float(np.max(np.abs(y_end - e.y_before[:N_PHYS])))
+        reset_error = float(np.max(np.abs(info["y_plus"] - e.y_after[:N_PHYS])))
+        rec = {"t": e.t, "leg": e.leg, "name": e.name, "Xi": Xi, "g": info["g"]}
+        events.append({**rec, "dg_dt": info["dg_dt"], "drift": drift, "reset_error": reset_error})
+        if section.kind == "touchdown" and i == len(evs) - 1:
+            g_y = np.array(casadi_event(model, int(e.contacts_before[0]), e.name, 0)(
+                e.t, e.y_before[:N_PHYS], p)[2]).ravel()  # fmt: skip
+            f_plus = np.array(casadi_mode(*e.contacts_after)(e.t, info["y_plus"], p)[0]).ravel()
+            final = (Xi, g_y, info["dg_dt"], f_plus)
+            break
+        M = Xi @ M
+        t, y, contacts = e.t, np.array(e.y_after[:N_PHYS], dtype=float), tuple(e.contacts_after)
+    if section.kind == "apex":
+        y_end, Phi, n = _flow_jacobian(contacts, t, tr.t1, y, p, breaks, rtol, rtol)
+        M = Phi @ M
+        segments.append(
+            {"t_start": t, "t_end": tr.t1, "contacts": contacts, "Phi": Phi, "n_pieces": n}
+        )
+        f1 = np.array(casadi_mode(*contacts)(tr.t1, y_end, p)[0]).ravel()
+        g_y = np.zeros(N_PHYS)
+        g_y[3] = 1.0  # g = vy
+        gdot = float(f1[3])
+        if not gdot < 0.0:
+            raise RuntimeError(f"the apex at t = {tr.t1:.6f} s is not transversal (ay = {gdot})")
+        final = (np.eye(N_PHYS), g_y, gdot, f1)
+        events.append({"t": tr.t1, "name": "apex", "dg_dt": gdot,
+                       "drift": float(np.max(np.abs(y_end - tr.y1[:N_PHYS])))})  # fmt: skip
+    Xi, g_y, gdot, f_plus = final
+    y1 = np.array(tr.y1, dtype=float)
+
+    def chart(v: np.ndarray) -> np.ndarray:
+        yy = y1.copy()
+        yy[:N_PHYS] = v[:N_PHYS]
+        return section.coords(v[N_PHYS], yy)
+
+    C = _fd(chart, np.append(y1[:N_PHYS], tr.t1), np.full(N_PHYS + 1, 1e-6))
+    C_y, C_t = C[:, :N_PHYS], C[:, N_PHYS]
+    DP = (C_y @ (Xi - np.outer(f_plus, g_y) / gdot) - np.outer(C_t, g_y) / gdot) @ M @ E
+    return SaltationFactors(t0, tr.t1, segments, events, M), DP
