@@ -1,7 +1,7 @@
 """Benchmark the compiled engine against the reference engine.
 
 Usage: ``PYTHONPATH=src python analysis/bench_engine.py [--preset case2] [--rtol 1e-9]
-[--n-batch 1000] [--strides 10] [--json]``. The figures are recorded in
+[--n-batch 1000] [--strides 10] [--max-step 0.02] [--json]``. The figures are recorded in
 ``docs/performance.md``.
 """
 
@@ -20,9 +20,10 @@ def main() -> None:
     ap.add_argument("--n-batch", type=int, default=1000)
     ap.add_argument("--strides", type=int, default=10)
     ap.add_argument("--n-jobs", type=int, default=-1)
+    ap.add_argument("--max-step", type=float, default=0.02, help="largest step (s), both engines")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     a = ap.parse_args()
-    res = bench_engine(a.preset, a.rtol, a.n_batch, a.strides, n_jobs=a.n_jobs)
+    res = bench_engine(a.preset, a.rtol, a.n_batch, a.strides, n_jobs=a.n_jobs, max_step=a.max_step)
     if a.json:
         print(json.dumps(res, indent=2))
         return

@@ -90,6 +90,16 @@ def _ops(name: str) -> dict[str, Any]:
     )
 
 
+#: Functions of :mod:`fowalk.equations` the numba backend compiles as functions of their own
+#: (the vector field, the stance-leg evaluation, guards, resets and the quantities the
+#: engines call); every other function is a building block inlined into its callers.
+_NUMBA_CALLS = frozenset(
+    ("rhs", "stance_leg", "spring_energy", "swing_duration", "touchdown", "touchdown_armed",
+     "heel_off", "toe_off", "liftoff", "toe_pull", "mass_height", "overextension",
+     "reset_touchdown", "reset_heel_off", "reset_liftoff", "swing_ankle", "swing_angle")
+)  # fmt: skip
+
+
 @cache
 def build(name: str) -> types.SimpleNamespace:
     """The functions of :mod:`fowalk.equations` bound to backend ``name``.
@@ -108,13 +118,23 @@ def build(name: str) -> types.SimpleNamespace:
         for k, v in src.items()
         if isinstance(v, types.FunctionType) and v.__module__ == equations.__name__
     }
-    jit = None
+    jit = inline = None
     if name == "numba":
         import numba
 
-        jit = numba.njit(cache=False)
+        # error_model="numpy": no zero-division checks in the compiled physics (a division
+        # by zero gives inf/nan instead of raising ZeroDivisionError); no bounds checks.
+        jit = numba.njit(cache=False, error_model="numpy", boundscheck=False)
+        # The building blocks are inlined (numba IR level) into the model interface
+        # functions that call them; the interface (_NUMBA_CALLS) stays one compiled
+        # function each, so callers compile fast.
+        inline = numba.njit(cache=False, error_model="numpy", boundscheck=False,
+                            inline="always")  # fmt: skip
     for k, f in funcs.items():
         g = types.FunctionType(f.__code__, glb, k, f.__defaults__, f.__closure__)
         g.__doc__ = f.__doc__
-        glb[k] = jit(g) if jit is not None else g
+        if jit is None:
+            glb[k] = g
+        else:
+            glb[k] = jit(g) if k in _NUMBA_CALLS else inline(g)
     return types.SimpleNamespace(**glb)

@@ -7,6 +7,7 @@ all cores and the largest difference between the two engines' states.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import platform
@@ -18,17 +19,31 @@ import numpy as np
 from .equations import N_STATE, Contact, S
 from .params import WalkerParams, preset
 
-__all__ = ["bench_engine", "walking_start"]
+__all__ = ["ON_GAIT", "bench_engine", "walking_start"]
+
+#: Overrides of the presets' standing start-up for a run that starts on the gait (the
+#: mid-stride initial condition), as prescribed next to ``params._STARTUP``: no clock
+#: phase offset, the desired speed at its target from t = 0 and no start-up gain schedule
+#: (it would end at t = 0 anyway).
+ON_GAIT: dict[str, Any] = dict(
+    clock_phase0=0.0,
+    startup_speed_mps=1.2,
+    startup_hold_s=0.0,
+    startup_ramp_s=0.0,
+    startup_profiles="own",
+)
 
 
 def walking_start(name: str) -> tuple[WalkerParams, np.ndarray, tuple[int, int], float]:
     """A walking initial condition ``(params, y0, contacts0, t0)`` for preset ``name``.
 
-    Ankle presets and point-foot: mid-stride with the left foot flat (case2 walks
-    periodically at 1.195 m/s from it). bslip: single support at mid-stance, ``Y = 0.99``
-    m, ``vx = 1.1`` m/s.
+    Ankle presets and point-foot: mid-stride with the left foot flat and the start-up
+    overrides :data:`ON_GAIT` (case2 walks periodically at 1.195 m/s from it). bslip:
+    single support at mid-stance, ``Y = 0.99`` m, ``vx = 1.1`` m/s.
     """
     p = preset(name)
+    if p.model != "bslip":
+        p = dataclasses.replace(p, **ON_GAIT)
     y0 = np.zeros(N_STATE)
     if p.model == "bslip":
         y0[S.Y] = 0.99
@@ -71,6 +86,7 @@ def bench_engine(
     repeats: int = 5,
     n_jobs: int = -1,
     seed: int = 0,
+    max_step: float = 0.02,
 ) -> dict[str, Any]:
     """Time both engines on the same preset and tolerance.
 
@@ -91,17 +107,24 @@ def bench_engine(
         Threads of the batch run (-1: all cores).
     seed : int
         Seed of the batch perturbations.
+    max_step : float
+        Largest step (s) of every run, the same for both engines (default 0.02 s, the
+        default of ``simulate`` and of the engine; with it a 1.15 s stride takes at least
+        58 steps, so the step count is dominated by it at rtol 1e-9).
 
     Returns
     -------
     dict
         ``reference_s_per_stride``, ``engine_s_per_stride`` (``simulate_fast``, full output),
         ``sections_s_per_stride`` (``strides_fast``), ``ratio`` (reference / engine),
-        ``ratio_sections``, ``batch_strides_per_s``, ``batch_n``, ``batch_outcomes`` (counts
+        ``ratio_sections``, ``batch_strides_per_s`` (``n_jobs`` threads),
+        ``batch_1thread_strides_per_s`` and ``batch_speedup`` (the same batch on one thread),
+        ``batch_n``, ``batch_outcomes`` (counts
         by outcome), ``max_state_diff`` (largest |difference| of X, Y, VX, VY over all
         event states and the final state; m and m/s), ``max_event_time_diff`` (s),
-        ``same_events``, ``compile_s`` (first-compile cost in this process; 0 if the engine
-        was already compiled), the settings and machine information.
+        ``same_events``, ``reference_steps``, ``engine_steps`` (integrator steps of the
+        single runs) and the steps per stride, ``compile_s`` (first-compile cost in this
+        process; 0 if the engine was already compiled), the settings and machine information.
 
     Notes
     -----
@@ -113,7 +136,8 @@ def bench_engine(
 
     p, y0, c0, t0 = walking_start(preset)
     T = p.stride_time_s
-    kw = dict(t0=t0, duration=60.0 * T, max_strides=strides, rtol=rtol, atol=rtol)
+    kw = dict(t0=t0, duration=60.0 * T, max_strides=strides, rtol=rtol, atol=rtol,
+              max_step=max_step)  # fmt: skip
 
     compiled = engine._kernels.cache_info().currsize > 0
     t = time.perf_counter()
@@ -136,7 +160,8 @@ def bench_engine(
     sec_wall = math.inf
     for _ in range(repeats):
         t = time.perf_counter()
-        sec = engine.strides_fast(pv, p.model, y0, c0, t0, strides + 1, rtol=rtol)
+        sec = engine.strides_fast(pv, p.model, y0, c0, t0, strides + 1, rtol=rtol,
+                                  max_step=max_step)  # fmt: skip
         sec_wall = min(sec_wall, time.perf_counter() - t)
     n_sec = (sec.section_times[-1] - t0) / T
 
@@ -158,14 +183,20 @@ def bench_engine(
     t_sec = float(sec.section_times[1])
     t = time.perf_counter()
     batch = engine.simulate_batch(p, ys, c_sec, t0=t_sec, n_strides=strides, n_jobs=n_jobs,
-                                  rtol=rtol)  # fmt: skip
+                                  rtol=rtol, max_step=max_step)  # fmt: skip
     batch_wall = time.perf_counter() - t
     done = np.nansum(batch.stride_times) / T  # strides actually simulated (falls end early)
+    # the same batch on one thread: the parallel speed-up actually obtained
+    t = time.perf_counter()
+    engine.simulate_batch(p, ys, c_sec, t0=t_sec, n_strides=strides, n_jobs=1, rtol=rtol,
+                          max_step=max_step)  # fmt: skip
+    batch1_wall = time.perf_counter() - t
 
     out: dict[str, Any] = {
         "preset": preset,
         "rtol": rtol,
         "strides": strides,
+        "max_step": max_step,
         "reference_s_per_stride": ref_wall / n_ref,
         "engine_s_per_stride": fast_wall / n_fast,
         "sections_s_per_stride": sec_wall / n_sec,
@@ -174,6 +205,8 @@ def bench_engine(
         "batch_n": n_batch,
         "batch_wall_s": batch_wall,
         "batch_strides_per_s": done / batch_wall,
+        "batch_1thread_strides_per_s": done / batch1_wall,
+        "batch_speedup": batch1_wall / batch_wall,
         "batch_outcomes": {
             o.value: int((batch.outcomes == i).sum()) for i, o in enumerate(engine.OUTCOMES)
         },
@@ -182,6 +215,8 @@ def bench_engine(
         "same_events": bool(same),
         "reference_steps": int(ref.n_steps),
         "engine_steps": int(fast.n_steps),
+        "reference_steps_per_stride": ref.n_steps / n_ref,
+        "engine_steps_per_stride": fast.n_steps / n_fast,
         "compile_s": compile_s,
     }
     out.update(_machine())

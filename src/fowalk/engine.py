@@ -14,9 +14,12 @@ numerics and the bookkeeping of :func:`fowalk.simulate.simulate`, mirrored step 
 * the guard set of each contact pair (names, legs, kinds, ``chain`` flags) and the per-leg
   transition table are integer arrays generated at compile time from
   :func:`fowalk.hybrid.active_guards` and :data:`fowalk.hybrid.TRANSITIONS`;
-* simultaneous events, chained events after a reset, touchdown arming (including the rule
-  that a guard armed at a breakpoint with the foot already below ground fires at once), the
-  Zeno rule and the outcomes follow the reference exactly.
+* simultaneous events, chained events after a reset and at the start, the strict-contact
+  ``toe_pull`` check right after a reset, touchdown arming (including the rule that a guard
+  armed at a breakpoint with the foot already below ground fires at once), the Zeno rule and
+  the outcomes follow the reference exactly;
+* the guards of a step's check points are evaluated with one ``stance_leg`` call per
+  stance leg and point (:func:`_k_guard_vals`).
 
 Parameters reach the compiled code only as the runtime vector ``WalkerParams.vector()``;
 nothing about a parameter set is compiled in, and there is no on-disk cache (so an edit of
@@ -42,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from .equations import N_STATE, STANCE, SWING, TOE, Contact, S
+from .equations import N_STATE, STANCE, STANCE_FIELDS, SWING, TOE, Contact, S
 from .hybrid import Outcome, initial_contacts, standing_state
 from .params import N_PARAMS, P, WalkerParams
 
@@ -71,6 +74,12 @@ ZERO_GUARD_TOL = 1e-9
 
 # Guard codes (index into GUARD_NAMES) and status codes (index into OUTCOMES).
 G_FLOOR, G_TOUCHDOWN, G_HEEL_OFF, G_TOE_PULL, G_TOE_OFF, G_LIFTOFF, G_OVEREXT = range(7)
+K_TRANSITION, K_FELL, K_NONPHYSICAL = range(3)  # index into _KINDS
+# Fields of equations.stance_leg read by the force and length guards (see _k_guard_vals).
+I_F = STANCE_FIELDS.index("F")
+I_L = STANCE_FIELDS.index("L")
+I_F_HEEL = STANCE_FIELDS.index("F_heel")
+I_F_TOE = STANCE_FIELDS.index("F_toe")
 ST_OK, ST_FELL, ST_NONPHYSICAL, ST_ZENO, ST_SOLVER = range(5)
 # Reasons (for the message): how the run ended.
 R_END, R_STRIDES, R_ZENO_EVENTS, R_ZENO_CHAIN, R_SOLVER, R_GUARD = range(6)
@@ -85,7 +94,7 @@ ERR_EXP = -1.0 / 8.0
 
 # Placeholders rebound at compile time (see _kernels); they make the kernel source below
 # importable and runnable in plain Python for debugging (``_kernels("python")``).
-rhs = touchdown = touchdown_armed = heel_off = toe_off = liftoff = toe_pull = None
+rhs = touchdown = touchdown_armed = heel_off = toe_off = liftoff = toe_pull = stance_leg = None
 mass_height = overextension = swing_duration = spring_energy = None
 reset_touchdown = reset_heel_off = reset_liftoff = None
 G_N = G_CODE = G_LEG = G_KIND = G_CHAIN = TR_NEXT = TR_RESET = None
@@ -169,6 +178,13 @@ def _k_f(t, y, p, cl, cr, out):
         out[i] = r[i]
 
 
+def _k_f_row(t, y, p, cl, cr, K, s):
+    """``_k_f`` into row ``s`` of ``K`` (no array view is made: no reference counting)."""
+    r = rhs(t, y, p, cl, cr)
+    for i in range(N_STATE):
+        K[s, i] = r[i]
+
+
 def _k_guard(code, leg, cl, cr, t, y, p):
     """Value of guard ``code`` of ``leg`` (the functions hybrid.active_guards binds)."""
     if code == G_FLOOR:
@@ -185,6 +201,66 @@ def _k_guard(code, leg, cl, cr, t, y, p):
         return liftoff(t, y, p, leg)
     c = cl if leg == 0 else cr
     return overextension(t, y, p, leg, c)
+
+
+def _k_guard_vals(t, y, p, cl, cr, n_a, a_code, a_leg, out):
+    """Values of the guards ``a_code[:n_a]`` (legs ``a_leg``) at ``(t, y)`` into ``out``.
+
+    The same numbers as :func:`_k_guard` guard by guard, but every stance leg is evaluated
+    once: the force and length guards of :mod:`fowalk.equations` are single fields of
+    ``stance_leg`` (``heel_off = F_heel``, ``toe_off = F_toe``, ``toe_pull = F_toe +
+    STRICT_TOL``, ``liftoff = F``, ``overextension = LMAX - L``), read here from one call
+    with the field indices of ``equations.STANCE_FIELDS``. ``tests/test_engine.py`` checks
+    that the values equal the guard functions exactly.
+    """
+    for j in range(n_a):
+        if a_code[j] == G_FLOOR:
+            out[j] = mass_height(t, y, p)
+        elif a_code[j] == G_TOUCHDOWN:
+            out[j] = touchdown(t, y, p, a_leg[j])
+    for leg in range(2):
+        c = cl if leg == 0 else cr
+        if c == SWING:
+            continue
+        r = stance_leg(t, y, p, leg, c)
+        for j in range(n_a):
+            if a_leg[j] != leg:
+                continue
+            code = a_code[j]
+            if code == G_HEEL_OFF:
+                out[j] = r[I_F_HEEL]
+            elif code == G_TOE_PULL:
+                out[j] = r[I_F_TOE] + p[P.STRICT_TOL]
+            elif code == G_TOE_OFF:
+                out[j] = r[I_F_TOE]
+            elif code == G_LIFTOFF:
+                out[j] = r[I_F]
+            elif code == G_OVEREXT:
+                out[j] = p[P.LMAX] - r[I_L]
+
+
+def _k_chained(t, y, p, strict, cl, cr, pc, pl, pk, pv):
+    """Guards that fire at once at ``(t, y)`` (after a reset, and at the start of a run).
+
+    A unilateral-force guard (``chain``) that is already clearly negative: the contact
+    cannot hold. Under strict contact a ``toe_pull`` guard (kind nonphysical) already
+    clearly negative ends the run. Fills the pending lists in guard order; returns their
+    length.
+    """
+    n_p = 0
+    for i in range(G_N[strict, cl, cr]):
+        kind = G_KIND[strict, cl, cr, i]
+        if G_CHAIN[strict, cl, cr, i] != 0 or kind == K_NONPHYSICAL:
+            code = G_CODE[strict, cl, cr, i]
+            leg = G_LEG[strict, cl, cr, i]
+            gv = _k_guard(code, leg, cl, cr, t, y, p)
+            if gv < -ZERO_GUARD_TOL:
+                pc[n_p] = code
+                pl[n_p] = leg
+                pk[n_p] = kind
+                pv[n_p] = gv
+                n_p += 1
+    return n_p
 
 
 def _k_armed(code, leg, t, y, p):
@@ -303,7 +379,7 @@ def _k_step(t, y, f, h_abs, t_bound, rtol, atol, max_step, p, cl, cr, K, y_new, 
                 if a != 0.0:
                     for i in range(n):
                         tmp[i] += a * K[j, i]
-            _k_f(t + DC[s] * h, tmp, p, cl, cr, K[s])
+            _k_f_row(t + DC[s] * h, tmp, p, cl, cr, K, s)
         for i in range(n):
             y_new[i] = y[i]
         for j in range(12):
@@ -311,7 +387,7 @@ def _k_step(t, y, f, h_abs, t_bound, rtol, atol, max_step, p, cl, cr, K, y_new, 
             if a != 0.0:
                 for i in range(n):
                     y_new[i] += a * K[j, i]
-        _k_f(t + h, y_new, p, cl, cr, K[12])
+        _k_f_row(t + h, y_new, p, cl, cr, K, 12)
         for i in range(n):
             acc[0, i] = 0.0
             acc[1, i] = 0.0
@@ -356,7 +432,7 @@ def _k_dense_prep(t_old, y_old, y, h, p, cl, cr, K, F, tmp):
             if a != 0.0:
                 for i in range(n):
                     tmp[i] += a * K[j, i]
-        _k_f(t_old + DC[s] * h, tmp, p, cl, cr, K[s])
+        _k_f_row(t_old + DC[s] * h, tmp, p, cl, cr, K, s)
     for i in range(n):
         dy = y[i] - y_old[i]
         F[0, i] = dy
@@ -490,7 +566,7 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
     tg = np.empty(5)
     yg = np.empty((5, n))
     g_prev = np.empty(8)
-    g_last = np.empty(8)
+    gk = np.empty((5, 8))  # guard values at the check points of a step
     a_code = np.empty(8, np.int64)
     a_leg = np.empty(8, np.int64)
     a_kind = np.empty(8, np.int64)
@@ -543,33 +619,41 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
         s_c[0, 1] = cr
         n_s = 1
     finished_loop = True
-    while t < t_end - 1e-12:
+    # A unilateral contact already violated at the start lets go at once (and a pulling toe
+    # under strict contact ends the run): handled as events at t0 by the first pass below.
+    n_p = _k_chained(t, y, p, strict, cl, cr, pc, pl, pk, pv)
+    initial = n_p > 0
+    while initial or t < t_end - 1e-12:
         ng = G_N[strict, cl, cr]
         tb = min(_k_next_break(t, y, cl, cr, p, breaks), t_end)
-        # A touchdown guard that becomes armed (at a breakpoint) with the foot already on or
-        # below the ground fires at once. was_armed[leg]: arming in the previous segment of
-        # the same swing (-1: none yet; a swing that starts armed has no arming edge).
-        n_p = 0
-        for i in range(ng):
-            code = G_CODE[strict, cl, cr, i]
-            leg = G_LEG[strict, cl, cr, i]
-            if code != G_TOUCHDOWN:
-                continue
-            now = 1 if _k_armed(code, leg, t, y, p) else 0
-            edge = now == 1 and was_armed[leg] == 0
-            was_armed[leg] = now
-            if edge:
-                gv = _k_guard(code, leg, cl, cr, t, y, p)
-                if gv <= 0.0:
-                    pc[n_p] = code
-                    pl[n_p] = leg
-                    pk[n_p] = G_KIND[strict, cl, cr, i]
-                    pv[n_p] = gv
-                    n_p += 1
-        if cl != SWING:
-            was_armed[0] = -1
-        if cr != SWING:
-            was_armed[1] = -1
+        if initial:
+            initial = False
+        else:
+            # A touchdown guard that becomes armed (at a breakpoint) with the foot already
+            # on or below the ground fires at once. was_armed[leg]: arming in the previous
+            # segment of the same swing (-1: none yet; a swing that starts armed has no
+            # arming edge).
+            n_p = 0
+            for i in range(ng):
+                code = G_CODE[strict, cl, cr, i]
+                leg = G_LEG[strict, cl, cr, i]
+                if code != G_TOUCHDOWN:
+                    continue
+                now = 1 if _k_armed(code, leg, t, y, p) else 0
+                edge = now == 1 and was_armed[leg] == 0
+                was_armed[leg] = now
+                if edge:
+                    gv = _k_guard(code, leg, cl, cr, t, y, p)
+                    if gv <= 0.0:
+                        pc[n_p] = code
+                        pl[n_p] = leg
+                        pk[n_p] = G_KIND[strict, cl, cr, i]
+                        pv[n_p] = gv
+                        n_p += 1
+            if cl != SWING:
+                was_armed[0] = -1
+            if cr != SWING:
+                was_armed[1] = -1
         from_below = n_p > 0
         te = t
         if from_below:
@@ -590,8 +674,8 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                     a_code[n_a] = code
                     a_leg[n_a] = leg
                     a_kind[n_a] = G_KIND[strict, cl, cr, i]
-                    g_prev[n_a] = _k_guard(code, leg, cl, cr, t, y, p)
                     n_a += 1
+            _k_guard_vals(t, y, p, cl, cr, n_a, a_code, a_leg, g_prev)
             seg_t = t
             while True:
                 ok, t_new, h_next = _k_step(
@@ -624,13 +708,14 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                     _k_dense(F, y_old, t_old, h, tg[k], yg[k])
                 for i in range(n):
                     yg[4, i] = y_new[i]  # the step end itself (sol(t_new) up to rounding)
+                for k in range(1, 5):
+                    _k_guard_vals(tg[k], yg[k], p, cl, cr, n_a, a_code, a_leg, gk[k])
                 n_f = 0
                 for j in range(n_a):
                     ga = g_prev[j]
                     ta = t_old
                     for k in range(1, 5):
-                        gb = _k_guard(a_code[j], a_leg[j], cl, cr, tg[k], yg[k], p)
-                        g_last[j] = gb
+                        gb = gk[k, j]
                         if ga > 0.0 and gb <= 0.0:
                             if gb == 0.0:
                                 root = tg[k]
@@ -696,7 +781,7 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                 if t_new - tb >= 0:
                     break
                 for j in range(n_a):
-                    g_prev[j] = g_last[j]  # = guard(t_new, y_new), evaluated above
+                    g_prev[j] = gk[4, j]  # = guard(t_new, y_new), evaluated above
             if status != ST_OK:
                 finished_loop = False
                 break
@@ -814,19 +899,7 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                     ended = True
                     break
                 # chained events: unilateral contacts violated right after the reset
-                n_p = 0
-                ng2 = G_N[strict, cl, cr]
-                for i in range(ng2):
-                    if G_CHAIN[strict, cl, cr, i] != 0:
-                        code = G_CODE[strict, cl, cr, i]
-                        leg = G_LEG[strict, cl, cr, i]
-                        gv = _k_guard(code, leg, cl, cr, te, yy, p)
-                        if gv < -ZERO_GUARD_TOL:
-                            pc[n_p] = code
-                            pl[n_p] = leg
-                            pk[n_p] = G_KIND[strict, cl, cr, i]
-                            pv[n_p] = gv
-                            n_p += 1
+                n_p = _k_chained(te, yy, p, strict, cl, cr, pc, pl, pk, pv)
                 chain_count += 1
                 if chain_count > 10:
                     status = ST_ZENO
@@ -909,7 +982,10 @@ def _k_batch(pmat, bmat, y0s, c0, t0, t_end, rtol, atol, max_step, n_sec, out_t,
 
 _KERNEL_NAMES = (
     "_k_f",
+    "_k_f_row",
     "_k_guard",
+    "_k_guard_vals",
+    "_k_chained",
     "_k_armed",
     "_k_next_break",
     "_k_rms",
@@ -926,6 +1002,7 @@ _KERNEL_NAMES = (
 )
 _EQ_NAMES = (
     "rhs",
+    "stance_leg",
     "touchdown",
     "touchdown_armed",
     "heel_off",
