@@ -60,19 +60,9 @@ def assert_same_run(fast, ref, *, t_tol=1e-9, y_tol=1e-8) -> None:
     assert fast.contacts_final == ref.contacts_final
 
 
-# point-foot (parameters of the current working tree): at t = 4.6 s the right swing foot is
-# 1 cm below the ground when its touchdown guard is disarmed at the phase breakpoint
-# ARM_B0 = 0.5; the engine's breakpoint time is 1 ulp earlier (4.599999999999999, the event
-# times before agree to 1e-12 s), so it sees the guard armed there and fires at once, the
-# reference does not. The original engine does the same (not caused by the speed-ups).
-_PF_XFAIL = pytest.mark.xfail(
-    strict=False, reason="point-foot: arming boundary at a breakpoint decided by rounding"
-)
-
-
-@pytest.mark.parametrize(
-    "name", ["case1", "case2", "case3", pytest.param("point-foot", marks=_PF_XFAIL), "bslip"]
-)
+# (point-foot used to differ here: a touchdown arming edge at a breakpoint was decided by
+# the last bit of rounding; equations.ARM_EPS makes the state at an edge count as past it)
+@pytest.mark.parametrize("name", ["case1", "case2", "case3", "point-foot", "bslip"])
 def test_agrees_with_reference_10_strides(name: str) -> None:
     p, y0, c0, t0 = start(name)
     fast, ref = both(p, y0, c0, t0=t0, duration=40.0, max_strides=10, rtol=TOL, atol=TOL)

@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from .equations import N_STATE, STANCE, STANCE_FIELDS, SWING, TOE, Contact, S
+from .equations import N_STATE, STANCE_FIELDS, SWING, TOE, Contact, S
 from .hybrid import Outcome, initial_contacts, standing_state
 from .params import N_PARAMS, P, WalkerParams
 
@@ -830,9 +830,8 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                     leg = pl[m]
                     code = pc[m]
                     c = cl if leg == 0 else cr
-                    released = 0.0
-                    if (c == TOE or c == STANCE) and (code == G_TOE_OFF or code == G_LIFTOFF):
-                        released = spring_energy(te, yy, p, leg, c)
+                    # spring energy the reset drops or adds (as simulate.py books it)
+                    v_before = spring_energy(te, yy, p, leg, c)
                     nxt = TR_NEXT[model, c, code]
                     rc = TR_RESET[model, c, code]
                     if rc == RS_TOUCHDOWN:
@@ -864,7 +863,7 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                     e_i[n_e, 5] = cr
                     e_ya[n_e] = yy
                     e_v[n_e, 0] = pv[m]
-                    e_v[n_e, 1] = released
+                    e_v[n_e, 1] = v_before - spring_energy(te, yy, p, leg, nxt)
                     n_e += 1
                     if code == G_TOUCHDOWN and leg == 0:
                         n_left_td += 1

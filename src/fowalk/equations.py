@@ -81,6 +81,9 @@ class Contact(enum.IntEnum):
     STANCE = 3  # point foot on the ground (point-foot model, bslip)
 
 
+#: Tolerance (s, or fraction of a period) of the touchdown arming edges.
+ARM_EPS = 1e-9
+
 SWING = Contact.SWING
 FLAT = Contact.FLAT
 TOE = Contact.TOE
@@ -456,9 +459,12 @@ def touchdown(t, y, p, leg):
 def touchdown_armed(t, y, p, leg):
     """1.0 if the touchdown guard is armed: outside the blocked clock-phase window and
     ``ARM_DELAY`` after lift-off (so a foot that just left the ground cannot land again)."""
+    # The arming edges are breakpoints of the integration; ARM_EPS (s or phase) makes the
+    # state *at* an edge count as past it, whatever the last bit of rounding in the clock
+    # phase or the integrated timer, so every engine sees the same arming there.
     s = clock_phase(t, p, leg)
-    blocked = where(s >= p[P.ARM_B0], where(s < p[P.ARM_B1], 1.0, 0.0), 0.0)
-    late = where(y[slot(leg, 1)] >= p[P.ARM_DELAY], 1.0, 0.0)
+    blocked = where(s >= p[P.ARM_B0] - ARM_EPS, where(s < p[P.ARM_B1] - ARM_EPS, 1.0, 0.0), 0.0)
+    late = where(y[slot(leg, 1)] >= p[P.ARM_DELAY] - ARM_EPS, 1.0, 0.0)
     return late * (1.0 - blocked)
 
 
