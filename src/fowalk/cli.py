@@ -122,7 +122,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def cmd_plot(args: argparse.Namespace) -> int:
     from .io import load_run
     from .plots import plot_run
+    from .storage import BasinFileError, looks_like_basin
 
+    if looks_like_basin(args.run):  # NetCDF-4/HDF5: a basin file (fowalk basin --out)
+        from .basins import plot_basin
+
+        try:
+            print(plot_basin(args.run, args.out or str(Path(args.run).with_suffix(".png"))))
+        except BasinFileError as exc:
+            raise UsageError(str(exc)) from None
+        return 0
     try:
         res = load_run(args.run)
     except (FileNotFoundError, ValueError) as exc:
@@ -190,21 +199,82 @@ def _orbit_report(p, *, fp: str, engine: str) -> tuple[dict, object]:
     return out, f
 
 
+def _event_report(p, *, fp: str, engine: str, kind: str) -> tuple[dict, object]:
+    """Orbit and multipliers on an event section (``touchdown`` or ``apex``)."""
+    from . import saltation
+    from .floquet import _match, multipliers, stability
+    from .orbits import find_orbit, guess_section, on_section
+    from .section import strobe_section
+
+    empty = dict(multipliers=None, max_modulus=None, stable=None, method_agreement=None)
+    try:
+        section, z0 = guess_section(p, kind, engine=engine)
+        orbit = find_orbit(p, section, z0, engine=engine)
+    except RuntimeError as exc:  # no walking gait to start from: an outcome, not a crash
+        out = {"converged": False, "residual": None, "mean_speed": None, "period": None,
+               "section": None, "message": str(exc), **empty}  # fmt: skip
+        return out, None
+    out = orbit.to_dict()
+    if not orbit.converged:
+        out.update(empty)
+        return out, None
+    fb = fp == "on"
+    f = multipliers(orbit, feedback=fb, engine=engine)
+    out.update(f.to_dict())
+    out["fp"] = fp
+    out.update(stability(f.multipliers, section))
+    g = saltation.multipliers(orbit, feedback=fb)
+    agree: dict = {"fd_step_spread": f.spread}
+    agree["fd_vs_saltation"] = _match(f.multipliers, g.multipliers)
+    if kind == "touchdown":
+        # the same gait on the strobe: its nonzero multipliers must be the same
+        h = saltation.multipliers(on_section(orbit, strobe_section(p)), feedback=fb)
+        a, b = (m[np.abs(m) > 1e-6] for m in (g.multipliers, h.multipliers))
+        agree["event_vs_strobe_nonzero"] = _match(a, b) if a.size == b.size else float("inf")
+        agree["nonzero_count"] = {"touchdown": int(a.size), "strobe": int(b.size)}
+    else:
+        # energy-restricted section (E held at the orbit's value): the energy row of DP
+        # is (0, 1, 0), so these are the multipliers other than the trivial 1
+        k = section.names.index("energy")
+        J = np.delete(np.delete(g.jacobian, k, 0), k, 1)
+        w = np.linalg.eigvals(J)
+        w = w[np.argsort(-np.abs(w))]
+        out["energy_restricted"] = {
+            "names": [n for n in section.names if n != "energy"],
+            "energy_J": float(orbit.z[k]),
+            "multipliers": [[float(c.real), float(c.imag)] for c in w],
+            "max_modulus": float(np.abs(w).max()),
+            "method": "saltation",
+        }
+    agree["shooting"] = "multiple shooting is formulated on the strobe section only"
+    diffs = [v for k, v in agree.items() if "_vs_" in k]
+    out["method_agreement"] = max(diffs)
+    out["agreement_detail"] = agree
+    out["methods"] = ["finite differences", "saltation product"]
+    return out, f
+
+
 def cmd_orbit(args: argparse.Namespace) -> int:
     from .io import atomic_write_bytes
 
-    if args.section != "strobe":
-        raise UsageError(
-            f"--section = {args.section!r} is not available yet; valid: strobe "
-            "(the event section is planned, see the README)"
-        )
     p = _params_from_args(args)
-    if p.model == "bslip":
-        raise UsageError(
-            "preset 'bslip' has no clock, so no stroboscopic section; valid: "
-            "case1, case2, case3, point-foot"
-        )
-    out, _ = _orbit_report(p, fp=args.fp, engine=args.engine)
+    kind = args.section or ("apex" if p.model == "bslip" else "strobe")
+    valid = ("apex",) if p.model == "bslip" else ("strobe", "touchdown")
+    if kind not in valid:
+        why = "bslip has no clock: its section is the apex" if p.model == "bslip" else (
+            f"the apex section is for bslip; model {p.model!r} is clock-driven")  # fmt: skip
+        raise UsageError(f"--section = {kind!r} is not valid for preset {args.preset!r} "
+                         f"({why}); valid: {', '.join(valid)}")  # fmt: skip
+    if kind == "strobe":
+        out, _ = _orbit_report(p, fp=args.fp, engine=args.engine)
+        if out.get("multipliers") is not None:
+            from .floquet import stability
+            from .section import strobe_section
+
+            ms = np.array([complex(a, b) for a, b in out["multipliers"]])
+            out.update(stability(ms, strobe_section(p)))
+    else:
+        out, _ = _event_report(p, fp=args.fp, engine=args.engine, kind=kind)
     out["preset"] = args.preset
     if args.out:
         atomic_write_bytes(args.out, json.dumps(out, indent=1, default=float).encode())
@@ -231,6 +301,8 @@ def cmd_orbit(args: argparse.Namespace) -> int:
             f"{'stable' if out['stable'] else 'UNSTABLE'}"
             f" (method agreement {out['method_agreement']:.1e})"
         )
+        if out.get("stable_defined_by", "max_modulus") != "max_modulus":
+            print(f"  stability by {out['stable_defined_by']}: {out['max_nontrivial_modulus']:.4f}")
     return 0
 
 
@@ -291,6 +363,20 @@ def cmd_floquet(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from .report import format_claim_table, run_report
+
+    summary = run_report(args.out, quick=args.quick, engine=args.engine, log=not args.json)
+    if args.json:
+        print(json.dumps({k: summary[k] for k in ("claim_table", "bslip", "elapsed_s")},
+                         default=str))  # fmt: skip
+        return 0
+    print(format_claim_table(summary["claim_table"]))
+    print(f"\nreport written to {args.out}/ (summary.md, summary.json, "
+          f"{len(summary['figures'])} figures) in {summary['elapsed_s']:.0f} s")  # fmt: skip
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     try:
         from .bench import bench_engine
@@ -340,7 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_simulate)
 
     sp = sub.add_parser("plot", help="plot a saved run")
-    sp.add_argument("run", help="run file written by simulate --out")
+    sp.add_argument("run", help="run file (simulate --out) or basin file (basin --out)")
     sp.add_argument("--out", metavar="PNG")
     sp.set_defaults(func=cmd_plot)
 
@@ -352,7 +438,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("orbit", help="periodic gait and its Floquet multipliers")
     _add_param_args(sp)
     sp.add_argument("--fp", choices=["on", "off"], default="on", help="foot-placement feedback")
-    sp.add_argument("--section", default="strobe", help="Poincare section (strobe)")
+    sp.add_argument(
+        "--section",
+        choices=["strobe", "touchdown", "apex"],
+        default=None,
+        help="Poincare section (default: strobe; apex for bslip)",
+    )
     sp.add_argument("--engine", choices=["reference", "fast"], default="reference")
     sp.add_argument("--out", metavar="ORBIT.json")
     sp.add_argument("--json", action="store_true")
@@ -370,6 +461,23 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--rtol", type=float, default=1e-9)
     sp.add_argument("--json", action="store_true")
     sp.set_defaults(func=cmd_bench)
+
+    from .basins import add_basin_parser
+    from .switchoff import add_switchoff_parser
+
+    add_basin_parser(sub, _add_param_args)
+    add_switchoff_parser(sub, _add_param_args)
+
+    from .compare import add_compare_parser
+
+    add_compare_parser(sub, _add_param_args)
+
+    sp = sub.add_parser("report", help="the stability report: every preset, every answer")
+    sp.add_argument("--out", default="report", metavar="DIR", help="output folder")
+    sp.add_argument("--quick", action="store_true", help="short horizons (under 2 min)")
+    sp.add_argument("--engine", choices=["reference", "fast"], default="fast")
+    sp.add_argument("--json", action="store_true", help="print summary.json's claim table")
+    sp.set_defaults(func=cmd_report)
     return ap
 
 

@@ -508,16 +508,31 @@ def _bslip() -> WalkerParams:
     )
 
 
+def _point_foot() -> WalkerParams:
+    # The paper's baseline: Case 2 mass, legs, clock and start-up with point feet (stance
+    # ends when the leg force crosses zero). docs/model.md 5.7: under Table 1 damping the
+    # 1.2 m/s gait exists but is unstable with feedback (|mu| 3.98 at kv 0.2, ke 0.05; at
+    # least 1.49 for kv + ke in 0.15-0.5), so it cannot be reached from standing. This is
+    # the nearest documented variant (docs/model.md 5.4): damping ratio 0.3 TD/SS/PO,
+    # kv 0.2, ke 0.05; the offset c = -0.0163 m is the one free parameter, fixed by the
+    # 1.2 m/s speed condition (design_gait, continued from the 0.99 m/s gait at c = 0.05;
+    # |mu| 0.804 with feedback). The variant's own profiles from t = 0: the Case 2
+    # start-up schedule would put Table 1 damping back for 40 s (4.1 s of flight).
+    return _table1(
+        2, model="point-foot", zeta_td=0.3, zeta_ss=0.3, zeta_po=0.3,
+        fp_kv=0.2, fp_ke=0.05, fp_offset_m=-0.0163, startup_profiles="own",
+    )  # fmt: skip
+
+
 #: Named presets: ``case1``-``case3`` (Table 1, ankle model), ``point-foot`` (the paper's
-#: baseline with Case 2 values: Table 1 damping kept, case-2 gains and the shared start-up;
-#: no 1.2 m/s gait was found for it, see docs/model.md), ``bslip`` (Geyer et al. 2006).
-#: Status from standing (docs/model.md): only ``case2`` reaches 1.20 +- 0.03 m/s; ``case1``,
-#: ``case3`` and ``point-foot`` fall during the start-up.
+#: baseline with Case 2 values and the documented damping variant, see :func:`_point_foot`
+#: and docs/model.md 5.7), ``bslip`` (Geyer et al. 2006). Status from standing
+#: (docs/model.md 5.6): all of ``case1``-``case3`` and ``point-foot`` reach 1.20 +- 0.03 m/s.
 PRESETS: dict[str, Any] = {
     "case1": lambda: _table1(1),
     "case2": lambda: _table1(2),
     "case3": lambda: _table1(3),
-    "point-foot": lambda: _table1(2, model="point-foot"),
+    "point-foot": _point_foot,
     "bslip": _bslip,
 }
 

@@ -1,0 +1,360 @@
+"""The stability report: every answer the toolkit gives about the paper's claims, in one run.
+
+``fowalk report [--out report/] [--quick] [--json]`` runs, with the presets as they are:
+
+1. periodic orbits of every preset and their Floquet multipliers with and without
+   foot-placement feedback (saltation product; the bslip orbit on its apex section);
+2. the switch-off experiment (paper Fig. 11) for Case 2 and the point-foot model;
+3. basins of attraction with frozen foot placement for Case 2 and the point-foot model;
+4. the human comparison of Cases 1-3 and the point-foot model (paper Figs. 9-10);
+
+and writes PNG figures, ``summary.json`` and ``summary.md`` into the output folder. The
+numbers come from the same functions the tests check; nothing here computes physics of its
+own. A preset without a gait is reported as such (an outcome, not an error).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .io import atomic_write_bytes
+
+__all__ = ["SETTINGS", "run_report"]
+
+CLAIM_PRESETS = ("case1", "case2", "case3", "point-foot")
+SWITCH_PRESETS = ("case2", "point-foot")
+BASIN_PRESETS = ("case2", "point-foot")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Run lengths of the report (``quick`` shortens every horizon)."""
+
+    basin_grid: int
+    basin_strides: int
+    switch_before_s: float
+    switch_after_s: float
+    compare_start: str
+    compare_duration_s: float
+
+
+SETTINGS = {
+    "full": Settings(64, 20, 30.0, 60.0, "standing", 60.0),
+    "quick": Settings(8, 6, 8.0, 12.0, "midstride", 12.0),
+}
+
+
+def _say(msg: str, enabled: bool) -> None:
+    if enabled:
+        print(f"[report] {msg}", file=sys.stderr, flush=True)
+
+
+def _orbits(engine: str, log: bool) -> tuple[list[dict], dict, dict]:
+    """Orbit and multipliers of every claim preset, feedback on and off."""
+    from . import saltation
+    from .orbits import find_orbit
+    from .params import preset
+
+    rows, spectra, orbits = [], {}, {}
+    for name in CLAIM_PRESETS:
+        _say(f"orbit of {name}", log)
+        try:
+            orbit = find_orbit(preset(name), engine=engine)
+            msg = orbit.message
+        except RuntimeError as exc:  # no walking gait to start from
+            orbit, msg = None, str(exc)
+        ok = orbit is not None and orbit.converged
+        orbits[name] = orbit if ok else None
+        for fp in ("on", "off"):
+            row: dict[str, Any] = {"preset": name, "fp": fp, "orbit": ok, "message": msg}
+            if ok:
+                f = saltation.multipliers(orbit, feedback=(fp == "on"))
+                row.update(
+                    mean_speed=orbit.speed_mps,
+                    max_modulus=f.max_modulus,
+                    stable=f.stable,
+                    multipliers=[[float(m.real), float(m.imag)] for m in f.multipliers],
+                    section=list(orbit.section.names),
+                    fixed_point=[float(v) for v in orbit.z],
+                )
+                if fp == "off":
+                    row["frozen_dx_m"] = f.info.get("frozen_dx_m")
+                spectra[(name, fp)] = f.multipliers
+            else:
+                row.update(mean_speed=None, max_modulus=None, stable=None)
+            rows.append(row)
+    # the bipedal SLIP, on its apex section (energy is a free coordinate: one multiplier 1)
+    _say("orbit of bslip", log)
+    try:
+        ob = find_orbit(preset("bslip"), engine=engine)
+        fb = saltation.multipliers(ob, feedback=True) if ob.converged else None
+    except (RuntimeError, ValueError) as exc:
+        ob, fb = None, None
+        bmsg = str(exc)
+    else:
+        bmsg = ob.message
+    brow: dict[str, Any] = {"preset": "bslip", "fp": "n/a (fixed attack angle)", "message": bmsg}
+    if fb is not None:
+        mods = sorted(abs(m) for m in fb.multipliers)
+        nontrivial = [m for m in fb.multipliers if abs(m - 1.0) > 1e-6]
+        brow.update(
+            orbit=True,
+            mean_speed=ob.speed_mps,
+            max_modulus=fb.max_modulus,
+            max_nontrivial_modulus=max((abs(m) for m in nontrivial), default=None),
+            stable=max((abs(m) for m in nontrivial), default=0.0) < 1.0,
+            multipliers=[[float(m.real), float(m.imag)] for m in fb.multipliers],
+            moduli=mods,
+        )
+        spectra[("bslip", "on")] = fb.multipliers
+    else:
+        brow.update(orbit=False, mean_speed=None, max_modulus=None, stable=None)
+    return rows, spectra, {"orbits": orbits, "bslip": brow}
+
+
+def _switch_off(s: Settings, out: Path, orbits: dict, log: bool) -> dict:
+    from .params import preset
+    from .switchoff import plot_switch_off, run_switch_off
+
+    res = {}
+    for name in SWITCH_PRESETS:
+        _say(f"switch-off experiment, {name}", log)
+        rep, series = run_switch_off(
+            preset(name),
+            before_s=s.switch_before_s,
+            after_s=s.switch_after_s,
+            orbit=orbits.get(name),
+            label=name,
+        )
+        fig = out / f"switch_off_{name}.png"
+        plot_switch_off(rep, series, fig)
+        rep["figure"] = fig.name
+        res[name] = rep
+    return res
+
+
+def _basins(s: Settings, out: Path, orbits: dict, engine: str, log: bool) -> dict:
+    from .basins import BasinSpec, plot_basin, run_sweep
+    from .params import preset
+
+    res = {}
+    for name in BASIN_PRESETS:
+        orbit = orbits.get(name)
+        if orbit is None:
+            res[name] = {"computed": False, "message": "no periodic gait: no basin to map"}
+            continue
+        _say(f"basin of {name}, foot placement frozen ({s.basin_grid}^2 cells)", log)
+        spec = BasinSpec(
+            axes=("vx", "y"), grid=(s.basin_grid, s.basin_grid), strides=s.basin_strides,
+            fp=False, engine=engine,
+        )  # fmt: skip
+        path = out / f"basin_{name}_fpoff.nc"
+        r = run_sweep(spec, preset(name), orbit=orbit, out=path, overwrite=True)
+        fig = out / f"basin_{name}_fpoff.png"
+        plot_basin(r.dataset, fig)
+        res[name] = {"computed": True, **r.summary, "file": path.name, "figure": fig.name}
+    return res
+
+
+def _human(s: Settings, out: Path, log: bool) -> dict:
+    from .compare import compare_gait, comparison_table, simulate_case, timing_table
+    from .figures import figure_human, figure_point_foot
+
+    comps = []
+    for name in CLAIM_PRESETS:
+        _say(f"human comparison, {name}", log)
+        run = simulate_case(name, start=s.compare_start, duration=s.compare_duration_s)
+        comps.append(compare_gait(run.result, label=name))
+    figure_human([c for c in comps if c.label != "point-foot"], out / "human_comparison.png")
+    figure_point_foot(comps, out / "point_foot_vs_ankle.png")
+    return {
+        "metrics": comparison_table(comps),
+        "timing": timing_table(comps),
+        "figures": ["human_comparison.png", "point_foot_vs_ankle.png"],
+    }
+
+
+def _switch_outcome(rep: dict | None) -> str:
+    if rep is None:
+        return "—"
+    if rep.get("status") != "switched":
+        return f"fell before the switch ({rep.get('fell_at_s', float('nan')):.1f} s)"
+    parts = []
+    for b in rep["branches"]:
+        if b["fp_feedback"]:
+            continue
+        tag = b["branch"].split("(")[-1].rstrip(")") if "(" in b["branch"] else b["branch"]
+        st = b["steady"]
+        if st is not None and st.get("settled"):
+            per = f", period {st['period']}" if st.get("period", 1) != 1 else ""
+            parts.append(f"{tag}: steady {st['speed_mps']:.3f} m/s{per}")
+        elif b["status"] == "ok":
+            mean = st.get("speed_mps") if st else None
+            parts.append(f"{tag}: no steady gait yet (last strides {_fmt(mean, '.2f')} m/s)")
+        else:
+            parts.append(f"{tag}: fell after {b.get('fell_after_switch_s', float('nan')):.1f} s")
+    return "; ".join(parts)
+
+
+def _claim_table(rows: list[dict], basins: dict, switch: dict) -> list[dict]:
+    table = []
+    for r in rows:
+        b = basins.get(r["preset"]) if r["fp"] == "off" else None
+        sw = switch.get(r["preset"]) if r["fp"] == "off" else None
+        table.append(
+            {
+                "preset": r["preset"],
+                "feedback": r["fp"],
+                "mean_speed": r.get("mean_speed"),
+                "max_modulus": r.get("max_modulus"),
+                "stable": r.get("stable"),
+                "basin_fraction": (b or {}).get("fraction_converged"),
+                "switch_off": _switch_outcome(sw) if r["fp"] == "off" else "—",
+            }
+        )
+    return table
+
+
+def _fmt(v: Any, spec: str) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, bool):
+        return "yes" if v else "**no**"
+    return format(v, spec)
+
+
+def format_claim_table(table: list[dict]) -> str:
+    """The claim table as Markdown."""
+    head = (
+        "| preset | feedback | mean speed (m/s) | max abs(λ) | stable | basin fraction "
+        "| switch-off |"
+    )
+    lines = [head, "|---|---|---|---|---|---|---|"]
+    for r in table:
+        lines.append(
+            f"| {r['preset']} | {r['feedback']} | {_fmt(r['mean_speed'], '.4f')} | "
+            f"{_fmt(r['max_modulus'], '.4f')} | {_fmt(r['stable'], '')} | "
+            f"{_fmt(r['basin_fraction'], '.3f')} | {r['switch_off']} |"
+        )
+    return "\n".join(lines)
+
+
+def run_report(
+    out_dir: str | Path = "report",
+    *,
+    quick: bool = False,
+    engine: str = "fast",
+    log: bool = True,
+) -> dict:
+    """Run the whole report into ``out_dir``; returns the summary (also ``summary.json``).
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder (created).
+    quick : bool
+        Short horizons and a small basin grid (the CI and test setting).
+    engine : {"fast", "reference"}
+        Engine for orbits and basins.
+    log : bool
+        Progress lines on stderr.
+    """
+    from . import __version__
+    from .plots import plot_spectra
+
+    tic = time.perf_counter()
+    s = SETTINGS["quick" if quick else "full"]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    stage: dict[str, float] = {}
+    t = time.perf_counter()
+    rows, spectra, extra = _orbits(engine, log)
+    plot_spectra(spectra, out / "floquet_spectra.png")
+    stage["orbits_s"], t = time.perf_counter() - t, time.perf_counter()
+    switch = _switch_off(s, out, extra["orbits"], log)
+    stage["switch_off_s"], t = time.perf_counter() - t, time.perf_counter()
+    basins = _basins(s, out, extra["orbits"], engine, log)
+    stage["basins_s"], t = time.perf_counter() - t, time.perf_counter()
+    human = _human(s, out, log)
+    stage["human_s"] = time.perf_counter() - t
+    table = _claim_table(rows, basins, switch)
+    summary = {
+        "version": __version__,
+        "mode": "quick" if quick else "full",
+        "settings": s.__dict__,
+        "engine": engine,
+        "claim_table": table,
+        "orbits": rows,
+        "bslip": extra["bslip"],
+        "switch_off": switch,
+        "basins": basins,
+        "human": human,
+        "figures": sorted(p.name for p in out.glob("*.png")),
+        "elapsed_s": time.perf_counter() - tic,
+        "stage_seconds": stage,
+    }
+    atomic_write_bytes(out / "summary.json", json.dumps(summary, indent=1, default=_json).encode())
+    atomic_write_bytes(out / "summary.md", _markdown(summary).encode())
+    return summary
+
+
+def _json(o: Any) -> Any:
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, complex):
+        return [o.real, o.imag]
+    return str(o)
+
+
+def _markdown(summary: dict) -> str:
+    b = summary["bslip"]
+    lines = [
+        "# fowalk stability report",
+        "",
+        f"fowalk {summary['version']}, {summary['mode']} mode, {summary['engine']} engine, "
+        f"{summary['elapsed_s']:.0f} s.",
+        "",
+        "## The claim table",
+        "",
+        "Multipliers of the stride map on the stroboscopic section; *off* freezes foot "
+        "placement at the orbit's own touchdown value (same orbit, another map). Basin "
+        "fraction: share of a (vx, y) grid around the orbit that returns to it with "
+        "placement frozen. Switch-off: placement frozen at the orbit's value and 1 cm either "
+        "side (paper Fig. 11).",
+        "",
+        format_claim_table(summary["claim_table"]),
+        "",
+        f"bslip (Geyer et al. 2006, apex section): speed {_fmt(b.get('mean_speed'), '.4f')} "
+        f"m/s, moduli {', '.join(f'{m:.4f}' for m in b.get('moduli', []))} (one multiplier is "
+        f"1: energy is free on this section), stable on the others: {_fmt(b.get('stable'), '')}.",
+        "",
+        "## Figures",
+        "",
+        *[f"- `{f}`" for f in summary["figures"]],
+        "",
+        "## Gait timing (% of the gait cycle)",
+        "",
+    ]
+    timing = summary["human"]["timing"]
+    if timing:
+        keys = list(timing[0].keys())
+        lines.append("| " + " | ".join(keys) + " |")
+        lines.append("|" + "---|" * len(keys))
+        for r in timing:
+            lines.append("| " + " | ".join(_cell(r.get(k)) for k in keys) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _cell(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.1f}"
+    return "—" if v is None else str(v)

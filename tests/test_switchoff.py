@@ -1,0 +1,86 @@
+"""The switch-off experiment: a real parameter change mid-run (short runs, reference engine)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fowalk.equations import S
+from fowalk.orbits import find_orbit, frozen_placement, initial_guess
+from fowalk.params import ParameterError, preset, with_overrides
+from fowalk.returnmap import crossing_index
+from fowalk.section import strobe_section
+from fowalk.simulate import simulate
+from fowalk.switchoff import plot_switch_off, run_switch_off, steady_speed
+
+ON_GAIT = {"clock_phase0": 0.0, "startup_speed_mps": 1.2, "startup_hold_s": 0.0,
+           "startup_ramp_s": 0.0}  # fmt: skip
+BEFORE, AFTER = 2.5, 3.5  # s
+
+
+@pytest.fixture(scope="module")
+def experiment():
+    p = with_overrides(preset("case2"), ON_GAIT)
+    sec = strobe_section(p)
+    z0 = initial_guess(p, sec, start="midstride", duration=15.0)
+    orbit = find_orbit(p, sec, z0, tol=1e-8, rtol=1e-9)
+    assert orbit.converged
+    rep, series = run_switch_off(p, orbit=orbit, before_s=BEFORE, after_s=AFTER, label="case2")
+    return p, orbit, rep, series
+
+
+def test_branches_and_frozen_values(experiment):
+    p, orbit, rep, _ = experiment
+    base = frozen_placement(orbit)[1]["frozen_dx_m"]
+    assert rep["start"] == "orbit" and rep["status"] == "switched"
+    assert abs(rep["frozen_base_m"] - base) < 1e-12
+    got = [b["fp_frozen_dx_m"] for b in rep["branches"]]
+    assert got[0] is None  # the control keeps the feedback
+    assert np.allclose(got[1:], [base, base - 0.01, base + 0.01], atol=1e-12, rtol=0)
+    assert rep["t_switch_s"] == pytest.approx(strobe_section(p).time(crossing_index(p)) + BEFORE,
+                                              abs=1e-9)  # fmt: skip
+
+
+def test_control_branch_is_a_seamless_continuation(experiment):
+    p, orbit, rep, series = experiment
+    sec = strobe_section(p)
+    whole = simulate(p, sec.to_state(orbit.z), sec.contacts, t0=sec.time(crossing_index(p)),
+                     duration=BEFORE + AFTER, rtol=1e-9, atol=1e-9)  # fmt: skip
+    ctrl = series["branches"]["feedback on (control)"]["y_final"]
+    # restarting the integrator at the switch changes only the rounding: 1e-6 m, m/s
+    assert np.max(np.abs(ctrl[: S.VY + 1] - whole.y_final[: S.VY + 1])) < 1e-6
+
+
+def test_frozen_placement_takes_effect(experiment):
+    _, orbit, rep, series = experiment
+    br = series["branches"]
+    names = list(br)
+    a_ctrl = br[names[0]]["touchdown_anchor_rel"]
+    a0, am, ap = (br[n]["touchdown_anchor_rel"] for n in names[1:])
+    assert a_ctrl.size >= 2 and a0.size == a_ctrl.size
+    # frozen at the orbit's own value: the same gait as with feedback (to 1e-6 m)
+    assert np.max(np.abs(a0 - a_ctrl)) < 1e-6
+    # frozen 1 cm further / nearer: the feet land 0.5-1.5 cm further / nearer (the heel
+    # lands where the swing ankle is when the target moved by 1 cm)
+    assert 0.005 < ap[0] - a0[0] < 0.015
+    assert 0.005 < a0[0] - am[0] < 0.015
+    v0 = rep["branches"][1]["steady"]
+    assert v0 is not None and abs(v0["speed_mps"] - orbit.speed_mps) < 1e-4  # m/s
+
+
+def test_steady_speed_detection():
+    v = np.array([1.0, 0.5, 0.3, 0.2, 0.1, 0.3, 0.2, 0.1, 0.3, 0.2, 0.1])
+    s = steady_speed(v)
+    assert s["settled"] and s["period"] == 3 and abs(s["speed_mps"] - 0.2) < 1e-12
+    s = steady_speed(np.linspace(1.0, 0.5, 12))  # still slowing down: not settled
+    assert not s["settled"] and s["spread_mps"] > 0.1
+
+
+def test_figure_and_bad_input(experiment, tmp_path):
+    p, _, rep, series = experiment
+    png = plot_switch_off(rep, series, tmp_path / "so.png")
+    assert png.stat().st_size > 10_000
+    with pytest.raises(ParameterError, match=r"delta = -0.01 is out of range"):
+        run_switch_off(p, delta_m=-0.01)
+    with pytest.raises(ParameterError, match="fp_feedback = false"):
+        run_switch_off(with_overrides(p, {"fp_feedback": False}))
