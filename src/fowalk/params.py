@@ -518,9 +518,14 @@ def _point_foot() -> WalkerParams:
     # 1.2 m/s speed condition (design_gait, continued from the 0.99 m/s gait at c = 0.05;
     # |mu| 0.804 with feedback). The variant's own profiles from t = 0: the Case 2
     # start-up schedule would put Table 1 damping back for 40 s (4.1 s of flight).
+    # Touchdown disarmed from phase 0.4 (not 0.5): the point foot lifts off at phase 0.41,
+    # before retraction, and its swing foot dips below the ground; armed there it gave
+    # zero-duration "scuff" contacts (no impulse, same gait; MODEL_NOTES 3: arm only once
+    # the leg is re-extending).
     return _table1(
         2, model="point-foot", zeta_td=0.3, zeta_ss=0.3, zeta_po=0.3,
         fp_kv=0.2, fp_ke=0.05, fp_offset_m=-0.0163, startup_profiles="own",
+        arm_block_start_phase=0.4,
     )  # fmt: skip
 
 
