@@ -38,6 +38,9 @@ EXPECTED = {
     ],
     "02_gait_vs_human.ipynb": ["fig9_human.png"],
     "03_point_foot_vs_ankle.ipynb": ["fig10_point_foot.png"],
+    "04_floquet_spectra.ipynb": ["floquet_spectra.png"],
+    "05_basins.ipynb": ["basin_case2_fpon.png", "basin_case2_fpoff.png"],
+    "06_switch_off.ipynb": ["fig11_switch_off_case2.png", "fig11_switch_off_point-foot.png"],
 }
 
 
