@@ -98,3 +98,31 @@ def test_gait_design_hits_the_target_speed(orbit):
     assert abs(o.speed_mps - 1.2) <= 1e-9
     assert o.residual <= 1e-10
     assert o.params.fp_offset_m == c != orbit.params.fp_offset_m
+
+
+def test_step_map_is_half_the_stride_map(orbit):
+    # The stride map is the step map applied twice (leg symmetry of the model and the
+    # clocks): to 1e-9 at and near the orbit; the symmetric gait is a fixed point of the
+    # step map (1e-9), and each stride multiplier is the square of a step multiplier
+    # (1e-6, the finite-difference accuracy).
+    from fowalk.returnmap import step_map
+
+    p, sec = orbit.params, orbit.section
+    for dz in (0.0, 1e-3):
+        z = orbit.z + dz
+        s1 = step_map(z, p, sec)
+        s2 = step_map(s1.z, p, sec)
+        full = stride_map(z, p, sec)
+        assert s1.ok and s2.ok and full.ok
+        assert np.max(np.abs(s2.z - full.z)) <= 1e-9
+    assert np.max(np.abs(step_map(orbit.z, p, sec).z - orbit.z)) <= 1e-9
+    h = 1e-5
+    Js = np.empty((sec.dim, sec.dim))
+    for j in range(sec.dim):
+        e = np.zeros(sec.dim)
+        e[j] = h
+        Js[:, j] = (step_map(orbit.z + e, p, sec).z - step_map(orbit.z - e, p, sec).z) / (2 * h)
+    step_sq = np.sort_complex(np.linalg.eigvals(Js) ** 2)
+    stride = multipliers(orbit, feedback=True, steps=(1e-5,)).multipliers
+    for lam in stride:
+        assert np.min(np.abs(step_sq - lam)) <= 1e-6

@@ -27,7 +27,16 @@ from .params import WalkerParams
 from .section import EventSection, Section
 from .simulate import Event, simulate
 
-__all__ = ["MapResult", "Trace", "crossing_index", "event_map", "section_start", "stride_map"]
+__all__ = [
+    "MapResult",
+    "Trace",
+    "crossing_index",
+    "event_map",
+    "mirror_legs",
+    "section_start",
+    "step_map",
+    "stride_map",
+]
 
 _py = build("python")
 
@@ -109,6 +118,47 @@ def stride_map(
     speed = float(y1[0] - y0[0]) / (strides * section.period)
     return MapResult(z1, r.status, bool(on), r.message, speed, r if keep else None,
                      strides * section.period)  # fmt: skip
+
+
+def mirror_legs(y: np.ndarray) -> np.ndarray:
+    """The state with the left and right legs' slots swapped (shape ``(N_STATE,)``)."""
+    out = np.array(y, dtype=float, copy=True)
+    k = S.R_ANCHOR - S.L_ANCHOR
+    left = slice(S.L_ANCHOR, S.L_ANCHOR + k)
+    right = slice(S.R_ANCHOR, S.R_ANCHOR + k)
+    out[left], out[right] = y[right], y[left]
+    return out
+
+
+def step_map(
+    z: np.ndarray,
+    params: WalkerParams,
+    section: Section,
+    *,
+    engine: str = "reference",
+    rtol: float = 1e-11,
+) -> MapResult:
+    """The step map: half a clock period from the stroboscopic section, then the legs'
+    roles mirrored, so the result is again in ``section``'s coordinates.
+
+    The two legs are identical and their clocks half a period apart, so the flow from
+    ``(t + T/2, mirror(y))`` is the mirror of the flow from ``(t, y)``: the state half a
+    period on, mirrored, is a section state at the *same* crossing time. For a gait whose
+    left and right steps are alike the stride map is the step map applied twice, and
+    each stride multiplier is the square of a step multiplier.
+    """
+    if isinstance(section, EventSection):
+        raise ValueError("the step map is defined on the stroboscopic section")
+    n0 = crossing_index(params)
+    t0 = section.time(n0)
+    y0 = section.to_state(z)
+    half = 0.5 * section.period
+    r = _run(params, y0, section.contacts, t0, half, engine, rtol, None)
+    y1 = mirror_legs(r.y_final)
+    c1 = r.contacts_final
+    on = (c1[1], c1[0]) == tuple(section.contacts)
+    speed = float(r.y_final[S.X] - y0[S.X]) / half
+    return MapResult(section.from_state(y1), r.status, bool(on), r.message, speed, None, half)
 
 
 @dataclass(frozen=True)
