@@ -1,4 +1,5 @@
-"""Command-line interface: ``fowalk simulate | plot | params | bench``.
+"""Command-line interface: ``fowalk report | simulate | plot | orbit | floquet | basin |
+switch-off | compare | params | bench``.
 
 Bad input (an unknown parameter, a value out of range, a missing or corrupt file) prints
 one line ``error: ...`` naming the field, the value and the valid range, and exits with
@@ -32,14 +33,6 @@ def _params_from_args(args: argparse.Namespace):
     if args.set:
         p = with_overrides(p, parse_set(args.set))
     return p
-
-
-def _engine_default() -> str:
-    try:
-        from . import engine  # noqa: F401
-    except ImportError:
-        return "reference"
-    return "fast"
 
 
 def _run(p, args: argparse.Namespace):

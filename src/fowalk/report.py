@@ -16,6 +16,7 @@ own. A preset without a gait is reported as such (an outcome, not an error).
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -73,7 +74,14 @@ def _orbits(engine: str, log: bool) -> tuple[list[dict], dict, dict]:
         for fp in ("on", "off"):
             row: dict[str, Any] = {"preset": name, "fp": fp, "orbit": ok, "message": msg}
             if ok:
-                f = saltation.multipliers(orbit, feedback=(fp == "on"))
+                try:
+                    f = saltation.multipliers(orbit, feedback=(fp == "on"))
+                    row["method"] = "saltation product"
+                except RuntimeError as exc:  # e.g. a grazing (non-transversal) event
+                    from .floquet import multipliers as fd_multipliers
+
+                    f = fd_multipliers(orbit, feedback=(fp == "on"), engine=engine)
+                    row["method"] = f"finite differences (saltation: {exc})"
                 row.update(
                     mean_speed=orbit.speed_mps,
                     max_modulus=f.max_modulus,
@@ -154,7 +162,12 @@ def _basins(s: Settings, out: Path, orbits: dict, engine: str, log: bool) -> dic
             fp=False, engine=engine,
         )  # fmt: skip
         path = out / f"basin_{name}_fpoff.nc"
-        r = run_sweep(spec, preset(name), orbit=orbit, out=path, overwrite=True)
+        # one process, the engine's own threads: one numba compile instead of one per
+        # worker process
+        r = run_sweep(
+            spec, preset(name), orbit=orbit, out=path, overwrite=True, backend="serial",
+            threads=os.cpu_count() or 1,
+        )  # fmt: skip
         fig = out / f"basin_{name}_fpoff.png"
         plot_basin(r.dataset, fig)
         res[name] = {"computed": True, **r.summary, "file": path.name, "figure": fig.name}
