@@ -8,22 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fowalk import preset
 from fowalk.equations import N_PHYS
 from fowalk.floquet import _match
 from fowalk.floquet import multipliers as fd_multipliers
-from fowalk.orbits import find_orbit, frozen_placement, map_jacobian
+from fowalk.orbits import frozen_placement, map_jacobian
 from fowalk.saltation import multipliers, section_maps
-
-# case-2 fixed point on the strobe section at phase 0.3 (8 digits; Newton polishes it)
-Z_STAR = [0.95583532, 1.12984015, -0.56160105, -0.14829878, 0.27849123, -0.54553819]
-
-
-@pytest.fixture(scope="module")
-def orbit():
-    o = find_orbit(preset("case2"), z0=np.array(Z_STAR))
-    assert o.converged
-    return o
 
 
 @pytest.fixture(scope="module")

@@ -8,20 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fowalk import preset
 from fowalk.floquet import _match
-from fowalk.orbits import find_orbit, map_jacobian
+from fowalk.orbits import map_jacobian
 from fowalk.saltation import multipliers as salt_multipliers
 from fowalk.shooting import ShootingProblem, collocation_solve, multipliers, solve
-
-Z_STAR = [0.95583532, 1.12984015, -0.56160105, -0.14829878, 0.27849123, -0.54553819]
-
-
-@pytest.fixture(scope="module")
-def orbit():
-    o = find_orbit(preset("case2"), z0=np.array(Z_STAR))
-    assert o.converged
-    return o
 
 
 @pytest.fixture(scope="module")
