@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .backend import build
-from .equations import STANCE_FIELDS, SWING, TOE, S
+from .equations import STANCE_FIELDS, SWING, S
 from .params import P
 
 __all__ = ["StrideMeasures", "derived_series", "flight_time", "stride_measures", "summary"]
@@ -308,7 +308,3 @@ def summary(result, *, last: int = 5) -> dict:
         "ledger_residual": max((s.ledger_residual for s in strides), default=None),
         "impulse_residual": strides[-1].impulse_residual if strides else None,
     }
-
-
-def is_toe(c: int) -> bool:
-    return c == TOE

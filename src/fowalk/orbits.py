@@ -365,12 +365,6 @@ def frozen_placement(orbit: Orbit, *, rtol: float = 1e-11) -> tuple[WalkerParams
     return dataclasses.replace(p, fp_feedback=False, fp_frozen_dx_m=dx), info
 
 
-def orbit_speed(orbit: Orbit) -> float:
-    """Mean forward speed (m/s) over one period."""
-    y0 = orbit.section.to_state(orbit.z)
-    return orbit.speed_mps if np.isfinite(orbit.speed_mps) else float(y0[S.VX])
-
-
 def design_gait(
     params: WalkerParams,
     free: str,
