@@ -24,7 +24,7 @@ from fowalk.backend import build
 from fowalk.equations import STANCE, SWING, S, slot
 from fowalk.hybrid import Outcome
 from fowalk.params import WalkerParams, preset
-from fowalk.simulate import simulate
+from fowalk.simulate import simulate_reference
 
 PY = build("python")
 NP = build("numpy")
@@ -52,7 +52,9 @@ def find_orbit(p: WalkerParams) -> float:
     y_td = p.leg_length_m * math.sin(ALPHA0)
 
     def miss(y0: float) -> float:
-        r = simulate(p, apex_state(p, y0), (STANCE, SWING), duration=0.6, rtol=RTOL, atol=RTOL)
+        r = simulate_reference(
+            p, apex_state(p, y0), (STANCE, SWING), duration=0.6, rtol=RTOL, atol=RTOL
+        )
         lo = next(e for e in r.events if e.name == "liftoff" and e.leg == 0)
         return lo.y_before[S.Y] - y_td
 
@@ -80,7 +82,9 @@ def orbit_apex() -> float:
 def walk(request, orbit_apex):
     p = VARIANTS[request.param]()
     # about 0.89 s per stride: 10 strides and a bit
-    r = simulate(p, apex_state(p, orbit_apex), (STANCE, SWING), duration=9.2, rtol=RTOL, atol=RTOL)
+    r = simulate_reference(
+        p, apex_state(p, orbit_apex), (STANCE, SWING), duration=9.2, rtol=RTOL, atol=RTOL
+    )
     assert r.status is Outcome.OK, r.message
     return r
 
@@ -140,7 +144,9 @@ def test_orbit_independent_first_step(orbit_apex):
     assert abs(own["z_apex"][0] - own["foot1"]) < 1e-8  # m: symmetric about mid-stance
     assert abs(own["z_lo"][1] - p.leg_length_m * math.sin(ALPHA0)) < 1e-9  # m
     # the engine's first step agrees with ours
-    r = simulate(p, apex_state(p, orbit_apex), (STANCE, SWING), duration=0.6, rtol=RTOL, atol=RTOL)
+    r = simulate_reference(
+        p, apex_state(p, orbit_apex), (STANCE, SWING), duration=0.6, rtol=RTOL, atol=RTOL
+    )
     td = next(e for e in r.events if e.name == "touchdown")
     lo = next(e for e in r.events if e.name == "liftoff")
     assert abs(td.t - own["t_td"]) < 1e-9  # s

@@ -16,7 +16,7 @@ from fowalk.bench import walking_start
 from fowalk.equations import N_STATE, Contact, S
 from fowalk.hybrid import Outcome, active_guards
 from fowalk.params import N_PARAMS, P, preset
-from fowalk.simulate import simulate
+from fowalk.simulate import simulate, simulate_reference
 
 TOL = 1e-12
 POS_VEL = [S.X, S.Y, S.VX, S.VY]
@@ -40,7 +40,7 @@ def start(name: str) -> tuple:
 
 
 def both(p, y0, c0, **kw):
-    return engine.simulate_fast(p, y0, c0, **kw), simulate(p, y0, c0, **kw)
+    return engine.simulate_fast(p, y0, c0, **kw), simulate_reference(p, y0, c0, **kw)
 
 
 def assert_same_run(fast, ref, *, t_tol=1e-9, y_tol=1e-8) -> None:
@@ -169,7 +169,7 @@ def test_parameter_change_changes_result() -> None:
     np.testing.assert_array_equal(batch.section_states[0], a.section_states)
     np.testing.assert_array_equal(batch.section_states[1], b.section_states)
     # and the reference agrees that the change matters by the same amount
-    ra = simulate(q, y0, c0, t0=t0, duration=20.0, max_strides=2, rtol=1e-10, atol=1e-10)
+    ra = simulate_reference(q, y0, c0, t0=t0, duration=20.0, max_strides=2, rtol=1e-10, atol=1e-10)
     td = [e for e in ra.events if e.name == "touchdown" and e.leg == 0]
     np.testing.assert_allclose(td[-1].y_after[POS_VEL], b.section_states[-1][POS_VEL], atol=1e-6)
 
@@ -248,7 +248,7 @@ def test_standing_start_lets_go_at_once() -> None:
 def _reference_flags_toe_pull_at_touchdown() -> bool:
     p, y0, c0, t0 = start("case2")
     p = dataclasses.replace(p, strict_contact=True)
-    ref = simulate(p, y0, c0, t0=t0, duration=2.0, rtol=1e-9, atol=1e-9)
+    ref = simulate_reference(p, y0, c0, t0=t0, duration=2.0, rtol=1e-9, atol=1e-9)
     return ref.status is Outcome.NONPHYSICAL and ref.events[-1].name == "toe_pull"
 
 
@@ -267,3 +267,67 @@ def test_strict_toe_pull_at_touchdown() -> None:
     first_td = next(e for e in ref.events if e.name == "touchdown")
     assert last.name == "toe_pull" and last.leg == first_td.leg and last.t == first_td.t
     assert ref.message == f"nonphysical at t = {last.t:.6f} s: leg {'LR'[last.leg]}: toe_pull"
+
+
+def test_standing_start_and_startup_switch_agree() -> None:
+    """From standing (the presets' start-up): both engines walk through the start-up, log
+    the end of the start-up gain schedule (Case 3 switches from Case 2's profiles at the end
+    of the speed ramp, t = 40 s) and book the same jump of the stored spring energy."""
+    p = preset("case3")
+    kw = dict(t0=0.0, duration=42.0, rtol=1e-11, atol=1e-11)
+    fast = engine.simulate_fast(p, None, None, **kw)
+    ref = simulate_reference(p, None, None, **kw)
+    assert_same_run(fast, ref)
+    sw_f = [e for e in fast.events if e.name == "startup_switch"]
+    sw_r = [e for e in ref.events if e.name == "startup_switch"]
+    assert [e.t for e in sw_f] == [e.t for e in sw_r] == [40.0]
+    assert sw_f[0].leg == -1
+    assert abs(sw_r[0].released_J) > 1e-3  # J: the switch really moves energy here
+    # J: the spring energy is k (Ld - L)^2 / 2 with k (Ld - L) ~ 1e3 N and states that agree
+    # to 1e-8 m, so 1e-5 J covers it with room
+    assert abs(sw_f[0].released_J - sw_r[0].released_J) < 1e-5
+
+
+def test_simulate_dispatches_to_both_engines() -> None:
+    p, y0, c0, t0 = start("case2")
+    kw = dict(t0=t0, duration=1.0, rtol=1e-10, atol=1e-10)
+    assert simulate(p, y0, c0, **kw).engine == "fast"  # the default
+    assert simulate(p, y0, c0, engine="reference", **kw).engine == "reference"
+    with pytest.raises(ValueError, match="engine = 'turbo'.*fast, reference"):
+        simulate(p, y0, c0, engine="turbo", **kw)
+
+
+def test_cache_key_follows_the_source(tmp_path) -> None:
+    """An edit of any module (here a comment in equations.py) selects a new cache directory,
+    so a compiled engine is never served for changed physics."""
+    import shutil
+    from pathlib import Path
+
+    import fowalk
+    from fowalk.backend import source_key
+
+    pkg = tmp_path / "fowalk"
+    shutil.copytree(Path(fowalk.__file__).parent, pkg)
+    k0 = source_key(pkg)
+    assert k0 == source_key()  # same content, same key
+    with open(pkg / "equations.py", "a") as f:
+        f.write("# an edit\n")
+    assert source_key(pkg) != k0
+
+
+def test_second_process_loads_the_compiled_engine_from_disk() -> None:
+    """This process compiled (or loaded) the engine; a fresh process finds it in the cache."""
+    import subprocess
+    import sys
+
+    from fowalk.backend import numba_cache_dir
+
+    if numba_cache_dir() is None:
+        pytest.skip("no writable cache directory")
+    code = (
+        "from fowalk import engine; engine.compile_engine(); k = engine._kernels();"
+        "print(len(k._k_run.stats.cache_hits), len(k._k_run.stats.cache_misses))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    hits, misses = (int(v) for v in out.stdout.split())
+    assert hits >= 1 and misses == 0, out.stdout

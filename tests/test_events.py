@@ -25,7 +25,7 @@ from fowalk.params import (
     preset,
     retraction_coefficients,
 )
-from fowalk.simulate import simulate
+from fowalk.simulate import simulate_reference
 
 PY = build("python")
 NP = build("numpy")
@@ -47,7 +47,7 @@ def _case2_walk():
     p = on_gait(preset("case2"))  # mid-stride start: no start-up speed ramp
     t0, y0, c0 = midstride_state(p)
     T = p.stride_time_s
-    return simulate(p, y0, c0, t0=t0, duration=10.2 * T, rtol=1e-11, atol=1e-11)
+    return simulate_reference(p, y0, c0, t0=t0, duration=10.2 * T, rtol=1e-11, atol=1e-11)
 
 
 def bslip_apex_state(p: WalkerParams, y0: float, energy: float = 816.0) -> np.ndarray:
@@ -65,7 +65,9 @@ def bslip_orbit_apex(p: WalkerParams, tol: float = 1e-12) -> float:
     y_td = p.leg_length_m * math.sin(math.radians(69.0))
 
     def miss(y0: float) -> float:
-        r = simulate(p, bslip_apex_state(p, y0), (STANCE, SWING), duration=0.6, rtol=tol, atol=tol)
+        r = simulate_reference(
+            p, bslip_apex_state(p, y0), (STANCE, SWING), duration=0.6, rtol=tol, atol=tol
+        )
         lo = next(e for e in r.events if e.name == "liftoff" and e.leg == 0)
         return lo.y_before[S.Y] - y_td
 
@@ -76,7 +78,7 @@ def _bslip_walk():
     p = preset("bslip")
     y0 = bslip_orbit_apex(p)
     y = bslip_apex_state(p, y0)
-    return simulate(p, y, (STANCE, SWING), duration=9.0, rtol=1e-12, atol=1e-12)
+    return simulate_reference(p, y, (STANCE, SWING), duration=9.0, rtol=1e-12, atol=1e-12)
 
 
 @pytest.fixture(scope="module", params=["case2", "bslip"])

@@ -11,7 +11,7 @@ from fowalk.orbits import find_orbit, frozen_placement
 from fowalk.params import preset
 from fowalk.returnmap import crossing_index, stride_map
 from fowalk.section import strobe_section
-from fowalk.simulate import simulate
+from fowalk.simulate import simulate_reference
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +39,9 @@ def test_section_restart_reproduces_continuation(orbit):
     y_junk[S.L_TAU] = 0.37  # left timer: unused in foot flat
     y_junk[S.R_ANCHOR] = -12.0  # right anchor: unused in swing
     runs = [
-        simulate(p, y, sec.contacts, t0=t0, duration=2 * sec.period, rtol=1e-12, atol=1e-12)
+        simulate_reference(
+            p, y, sec.contacts, t0=t0, duration=2 * sec.period, rtol=1e-12, atol=1e-12
+        )
         for y in (y_full, y_junk)
     ]
     assert all(r.ok for r in runs)

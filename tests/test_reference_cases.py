@@ -23,7 +23,7 @@ from scipy.integrate import solve_ivp
 from fowalk.equations import FLAT, STANCE, S
 from fowalk.hybrid import Outcome
 from fowalk.params import on_gait, preset
-from fowalk.simulate import simulate
+from fowalk.simulate import simulate_reference
 
 TOL = 1e-12  # integrator tolerances of the engine runs
 
@@ -161,7 +161,9 @@ def hop_constant():
     p = vertical_params("point-foot", retraction_m=0.0)
     y_eq = p.leg_length_m - p.weight_N / (2 * p.k_td_Npm)
     y0, v0, t0 = y_eq + 0.005, -0.02, 0.3
-    r = simulate(p, hop_state(y0, v0), (STANCE, STANCE), t0=t0, duration=2.0, rtol=TOL, atol=TOL)
+    r = simulate_reference(
+        p, hop_state(y0, v0), (STANCE, STANCE), t0=t0, duration=2.0, rtol=TOL, atol=TOL
+    )
     return p, r, (t0, y0, v0)
 
 
@@ -205,7 +207,9 @@ def hop_forced():
     p = vertical_params("point-foot", retraction_m=0.02)
     y_eq = p.leg_length_m - p.weight_N / (2 * p.k_td_Npm)
     y0, v0, t0 = y_eq + 0.002, 0.0, 0.1
-    r = simulate(p, hop_state(y0, v0), (STANCE, STANCE), t0=t0, duration=3.0, rtol=TOL, atol=TOL)
+    r = simulate_reference(
+        p, hop_state(y0, v0), (STANCE, STANCE), t0=t0, duration=3.0, rtol=TOL, atol=TOL
+    )
     return p, r, (t0, y0, v0)
 
 
@@ -247,7 +251,9 @@ def test_stand_ankle_closed_form():
     p = vertical_params("case2", retraction_m=0.0)
     y_eq = p.leg_length_m - p.weight_N / (2 * p.k_td_Npm)
     y0, v0, t0 = y_eq - 0.004, 0.03, 0.0
-    r = simulate(p, hop_state(y0, v0), (FLAT, FLAT), t0=t0, duration=1.5, rtol=TOL, atol=TOL)
+    r = simulate_reference(
+        p, hop_state(y0, v0), (FLAT, FLAT), t0=t0, duration=1.5, rtol=TOL, atol=TOL
+    )
     _check_stayed_vertical(r, FLAT)
     _check_flat_feet(r)
     err = np.max(np.abs(r.y[:, S.Y] - closed_form_hop(p, r.t, t0, y0, v0)))
@@ -259,7 +265,9 @@ def test_stand_ankle_retraction_and_case2_profiles_vs_linear_ode():
     0.08 -> 0.1) plus a small retraction, against the independent ODE."""
     p = dataclasses.replace(preset("case2"), retraction_m=0.015)
     y0, v0, t0 = 0.975, 0.0, 0.05
-    r = simulate(p, hop_state(y0, v0), (FLAT, FLAT), t0=t0, duration=2.5, rtol=TOL, atol=TOL)
+    r = simulate_reference(
+        p, hop_state(y0, v0), (FLAT, FLAT), t0=t0, duration=2.5, rtol=TOL, atol=TOL
+    )
     _check_stayed_vertical(r, FLAT)
     _check_flat_feet(r)
     ref = solve_linear_hop(p, t0, y0, v0, r.t)

@@ -19,7 +19,7 @@ from fowalk.orbits import find_orbit, initial_guess, map_jacobian, on_section
 from fowalk.returnmap import section_start, stride_map
 from fowalk.saltation import multipliers as salt_multipliers
 from fowalk.section import apex_section, touchdown_section
-from fowalk.simulate import simulate
+from fowalk.simulate import simulate_reference
 
 # case-2 fixed point on the strobe section at phase 0.3 (8 digits; Newton polishes it)
 Z_STAR = [0.95583532, 1.12984015, -0.56160105, -0.14829878, 0.27849123, -0.54553819]
@@ -60,7 +60,9 @@ def test_touchdown_restart_reproduces_continuation(strobe):
     sec = touchdown_section(p)
     t0, y0 = section_start(strobe.z, p, strobe.section)
     kw = dict(rtol=1e-12, atol=1e-12, sample_dt=0.5)
-    full = simulate(p, y0, strobe.section.contacts, t0=t0, duration=2 * p.stride_time_s, **kw)
+    full = simulate_reference(
+        p, y0, strobe.section.contacts, t0=t0, duration=2 * p.stride_time_s, **kw
+    )
     assert full.ok
     i = next(k for k, e in enumerate(full.events) if e.name == "touchdown" and e.leg == 0)
     e = full.events[i]
@@ -72,7 +74,9 @@ def test_touchdown_restart_reproduces_continuation(strobe):
     # the derived heel position and touchdown angle equal the engine's reset (1e-9 m, rad)
     assert abs(y_r[S.L_ANCHOR] - e.y_after[S.L_ANCHOR]) < 1e-9
     assert abs(y_r[S.L_ANGLE0] - e.y_after[S.L_ANGLE0]) < 1e-9
-    rest = simulate(p, y_r, sec.contacts, t0=t_r, duration=t0 + 2 * p.stride_time_s - t_r, **kw)
+    rest = simulate_reference(
+        p, y_r, sec.contacts, t0=t_r, duration=t0 + 2 * p.stride_time_s - t_r, **kw
+    )
     assert rest.ok
     a = [(x.t, x.name, x.leg) for x in full.events[i + 1 :]]
     b = [(x.t, x.name, x.leg) for x in rest.events]

@@ -16,7 +16,7 @@ from fowalk.equations import FLAT, N_STATE, STANCE, SWING, TOE, S
 from fowalk.hybrid import Outcome, leg_contacts, midstride_state
 from fowalk.measures import stride_measures, summary
 from fowalk.params import P, on_gait, preset
-from fowalk.simulate import simulate
+from fowalk.simulate import simulate_reference
 
 PY = build("python")
 NP = build("numpy")
@@ -36,7 +36,7 @@ def walk(request):
     p = on_gait(preset(name))  # mid-stride start: no start-up speed ramp
     t0, y0, c0 = midstride_state(p)
     np.testing.assert_array_equal(y0[: len(mid_stride_ic())], mid_stride_ic())
-    r = simulate(
+    r = simulate_reference(
         p,
         y0,
         c0,
@@ -64,7 +64,7 @@ def last_stride_fine(walk):
     tds = [e for e in r.events if e.name == "touchdown" and e.leg == 0]
     a, b = tds[-2], tds[-1]
     if name != "case2":
-        r = simulate(
+        r = simulate_reference(
             r.params,
             a.y_after,
             a.contacts_after,

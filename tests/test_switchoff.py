@@ -10,7 +10,7 @@ from fowalk.orbits import find_orbit, frozen_placement, initial_guess
 from fowalk.params import ParameterError, preset, with_overrides
 from fowalk.returnmap import crossing_index
 from fowalk.section import strobe_section
-from fowalk.simulate import simulate
+from fowalk.simulate import simulate_reference
 from fowalk.switchoff import plot_switch_off, run_switch_off, steady_speed
 
 ON_GAIT = {"clock_phase0": 0.0, "startup_speed_mps": 1.2, "startup_hold_s": 0.0,
@@ -44,8 +44,9 @@ def test_branches_and_frozen_values(experiment):
 def test_control_branch_is_a_seamless_continuation(experiment):
     p, orbit, rep, series = experiment
     sec = strobe_section(p)
-    whole = simulate(p, sec.to_state(orbit.z), sec.contacts, t0=sec.time(crossing_index(p)),
-                     duration=BEFORE + AFTER, rtol=1e-9, atol=1e-9)  # fmt: skip
+    whole = simulate_reference(p, sec.to_state(orbit.z), sec.contacts,
+                               t0=sec.time(crossing_index(p)), duration=BEFORE + AFTER,
+                               rtol=1e-9, atol=1e-9)  # fmt: skip
     ctrl = series["branches"]["feedback on (control)"]["y_final"]
     # restarting the integrator at the switch changes only the rounding: 1e-6 m, m/s
     assert np.max(np.abs(ctrl[: S.VY + 1] - whole.y_final[: S.VY + 1])) < 1e-6

@@ -15,19 +15,26 @@ function of that module with those names rebound, so the physics exists once:
     CasADi symbol would silently give NaN, which is why the backend supplies the math.)
 ``"numba"``
     ``math`` functions and a jitted select, every function wrapped in ``numba.njit``.
-    Numba is imported only when this backend is asked for.
+    Numba is imported only when this backend is asked for. The compiled code is cached on
+    disk in a directory named after a hash of fowalk's source (:func:`numba_cache_dir`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import math
+import os
+import platform
 import types
+from collections.abc import Iterator
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 from . import equations
 
-__all__ = ["MATH_NAMES", "build"]
+__all__ = ["MATH_NAMES", "build", "numba_cache_dir", "source_key"]
 
 MATH_NAMES = ("sin", "cos", "sqrt", "atan2", "asin", "floor", "where", "fmin", "fmax")
 
@@ -90,6 +97,74 @@ def _ops(name: str) -> dict[str, Any]:
     )
 
 
+def source_key(package: str | os.PathLike | None = None) -> str:
+    """Hash (hex, 16 digits) of every module of fowalk and of the compiler's versions.
+
+    numba's own cache keys a function by its file's time stamp only: an edit of a module
+    the function calls (``equations.py`` for the engine), or of a constant it freezes (the
+    guard tables generated from ``hybrid.py``, the DOP853 tableau from scipy), would be
+    served stale (MODEL_NOTES section 5). Keying the cache directory by the content of
+    the whole package and by the numba, numpy, scipy and Python versions makes any such
+    change select a fresh directory. ``package``: the package directory to hash (default:
+    this installed fowalk).
+    """
+    import numba
+    import numpy
+    import scipy
+
+    h = hashlib.sha256()
+    pkg = Path(package) if package is not None else Path(__file__).resolve().parent
+    for f in sorted(pkg.rglob("*.py")):
+        h.update(f.relative_to(pkg).as_posix().encode())
+        h.update(f.read_bytes())
+    for v in (numba.__version__, numpy.__version__, scipy.__version__,
+              platform.python_version(), platform.machine()):  # fmt: skip
+        h.update(v.encode())
+    return h.hexdigest()[:16]
+
+
+def numba_cache_dir() -> str | None:
+    """Directory of the on-disk numba cache, or ``None`` when caching is off.
+
+    ``$FOWALK_NUMBA_CACHE`` selects the root (default ``$XDG_CACHE_HOME/fowalk/numba``,
+    i.e. ``~/.cache/fowalk/numba``); ``FOWALK_NUMBA_CACHE=off`` disables the cache. The
+    directory is ``<root>/<source_key()>``; an unwritable root disables caching.
+    """
+    env = os.environ.get("FOWALK_NUMBA_CACHE", "")
+    if env.lower() in ("0", "off", "no", "false"):
+        return None
+    root = Path(env) if env else (
+        Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fowalk" / "numba"
+    )  # fmt: skip
+    path = root / source_key()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return str(path) if os.access(path, os.W_OK) else None
+
+
+@contextlib.contextmanager
+def numba_caching() -> Iterator[bool]:
+    """Context in which ``numba.njit(cache=True)`` writes to :func:`numba_cache_dir`.
+
+    numba's locator reads ``numba.config.CACHE_DIR`` when a cached dispatcher is created,
+    so the directory is set for the decorations made inside the context and restored
+    after (other numba code in the process keeps its own setting). Yields whether caching
+    is on.
+    """
+    from numba.core import config
+
+    path = numba_cache_dir()
+    old = config.CACHE_DIR
+    if path is not None:
+        config.CACHE_DIR = path
+    try:
+        yield path is not None
+    finally:
+        config.CACHE_DIR = old
+
+
 #: Functions of :mod:`fowalk.equations` the numba backend compiles as functions of their own
 #: (the vector field, the stance-leg evaluation, guards, resets and the quantities the
 #: engines call); every other function is a building block inlined into its callers.
@@ -118,23 +193,24 @@ def build(name: str) -> types.SimpleNamespace:
         for k, v in src.items()
         if isinstance(v, types.FunctionType) and v.__module__ == equations.__name__
     }
-    jit = inline = None
-    if name == "numba":
-        import numba
+    if name != "numba":
+        for k, f in funcs.items():
+            g = types.FunctionType(f.__code__, glb, k, f.__defaults__, f.__closure__)
+            g.__doc__ = f.__doc__
+            glb[k] = g
+        return types.SimpleNamespace(**glb)
+    import numba
 
+    with numba_caching() as cached:
         # error_model="numpy": no zero-division checks in the compiled physics (a division
         # by zero gives inf/nan instead of raising ZeroDivisionError); no bounds checks.
-        jit = numba.njit(cache=False, error_model="numpy", boundscheck=False)
+        jit = numba.njit(cache=cached, error_model="numpy", boundscheck=False)
         # The building blocks are inlined (numba IR level) into the model interface
         # functions that call them; the interface (_NUMBA_CALLS) stays one compiled
         # function each, so callers compile fast.
-        inline = numba.njit(cache=False, error_model="numpy", boundscheck=False,
-                            inline="always")  # fmt: skip
-    for k, f in funcs.items():
-        g = types.FunctionType(f.__code__, glb, k, f.__defaults__, f.__closure__)
-        g.__doc__ = f.__doc__
-        if jit is None:
-            glb[k] = g
-        else:
+        inline = numba.njit(error_model="numpy", boundscheck=False, inline="always")
+        for k, f in funcs.items():
+            g = types.FunctionType(f.__code__, glb, k, f.__defaults__, f.__closure__)
+            g.__doc__ = f.__doc__
             glb[k] = jit(g) if k in _NUMBA_CALLS else inline(g)
     return types.SimpleNamespace(**glb)

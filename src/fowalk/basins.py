@@ -203,11 +203,11 @@ class BasinSpec:
 def _orbit_ranges(orbit, rtol: float = 1e-10) -> np.ndarray:
     """max - min of every section coordinate over one period of the orbit (1.0 if zero)."""
     from .returnmap import crossing_index
-    from .simulate import simulate
+    from .simulate import simulate_reference
 
     sec, p = orbit.section, orbit.params
     t0 = sec.time(crossing_index(p))
-    r = simulate(
+    r = simulate_reference(
         p, sec.to_state(orbit.z), sec.contacts, t0=t0, duration=sec.period, rtol=rtol,
         atol=rtol, sample_dt=sec.period / 400,
     )  # fmt: skip
@@ -239,10 +239,10 @@ def _reference_touchdown(params: WalkerParams, z: np.ndarray, section, t0: float
     Usually one; a gait whose left foot bounces has more. The second period is used so
     that every slot of the state has been set by the dynamics (not by ``to_state``).
     """
-    from .simulate import simulate
+    from .simulate import simulate_reference
 
     T = section.period
-    r = simulate(
+    r = simulate_reference(
         params, section.to_state(z), section.contacts, t0=t0, duration=2 * T, rtol=1e-11,
         atol=1e-11, sample_dt=T,
     )  # fmt: skip
@@ -387,7 +387,7 @@ def run_block(task: dict) -> dict:
         times = b.stride_times
     else:
         from .engine import OUTCOMES
-        from .simulate import simulate
+        from .simulate import simulate_reference
 
         td_t = np.full((M, K), np.nan)
         td_y = np.full((M, K, N_STATE), np.nan)
@@ -396,7 +396,7 @@ def run_block(task: dict) -> dict:
         speeds = np.full((M, K), np.nan)
         times = np.full((M, K), np.nan)
         for m in range(M):
-            r = simulate(
+            r = simulate_reference(
                 params, y0s[m], sec.contacts, t0=t0, duration=3.0 * T * (K + 2), rtol=rtol,
                 atol=rtol, sample_dt=T, max_strides=K - 1,
             )  # fmt: skip

@@ -132,7 +132,7 @@ def bench_engine(
     (simulated time / T), for both engines on the same run.
     """
     from . import engine
-    from .simulate import simulate
+    from .simulate import simulate_reference
 
     p, y0, c0, t0 = walking_start(preset)
     T = p.stride_time_s
@@ -145,7 +145,7 @@ def bench_engine(
     compile_s = 0.0 if compiled else time.perf_counter() - t
 
     t = time.perf_counter()
-    ref = simulate(p, y0, c0, **kw)
+    ref = simulate_reference(p, y0, c0, **kw)
     ref_wall = time.perf_counter() - t
     n_ref = (ref.t[-1] - t0) / T
 

@@ -45,14 +45,11 @@ def _run(p, args: argparse.Namespace):
         t0, y0, c0 = midstride_state(p)
     else:
         t0, y0, c0 = 0.0, None, None
-    kw: dict[str, Any] = dict(t0=t0, duration=args.duration, rtol=args.rtol, atol=args.rtol)
-    if args.engine == "fast":
-        from .engine import simulate_fast
-
-        return simulate_fast(p, y0, c0, **kw)
     from .simulate import simulate
 
-    return simulate(p, y0, c0, progress=not args.json and sys.stderr.isatty(), **kw)
+    return simulate(p, y0, c0, engine=args.engine, t0=t0, duration=args.duration,
+                    rtol=args.rtol, atol=args.rtol,
+                    progress=not args.json and sys.stderr.isatty())  # fmt: skip
 
 
 def _fmt(v: Any, spec: str = ".3f") -> str:
@@ -408,7 +405,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--from-standing", action="store_true", help="start standing at rest (the default)"
     )
     start.add_argument("--from-midstride", action="store_true", help="start mid-stride at 1.15 m/s")
-    sp.add_argument("--engine", choices=["reference", "fast"], default="reference")
+    sp.add_argument("--engine", choices=["reference", "fast"], default="fast")
     sp.add_argument("--rtol", type=float, default=1e-10, help="integrator tolerance")
     sp.add_argument("--out", metavar="RUN.npz", help="save the run")
     sp.add_argument(
@@ -437,13 +434,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="Poincare section (default: strobe; apex for bslip)",
     )
-    sp.add_argument("--engine", choices=["reference", "fast"], default="reference")
+    sp.add_argument("--engine", choices=["reference", "fast"], default="fast")
     sp.add_argument("--out", metavar="ORBIT.json")
     sp.add_argument("--json", action="store_true")
     sp.set_defaults(func=cmd_orbit)
 
     sp = sub.add_parser("floquet", help="multipliers of every preset, feedback on and off")
-    sp.add_argument("--engine", choices=["reference", "fast"], default="reference")
+    sp.add_argument("--engine", choices=["reference", "fast"], default="fast")
     sp.add_argument("--fig", default="floquet_spectra.png", metavar="PNG")
     sp.add_argument("--out", metavar="TABLE.json")
     sp.add_argument("--json", action="store_true")

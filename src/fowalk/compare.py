@@ -734,16 +734,9 @@ def simulate_case(
         dur = 60.0 if duration is None else duration
     else:
         raise ValueError(f"start = {start!r} is not valid; choose midstride, standing or auto")
-    if engine == "fast":
-        from .engine import simulate_fast
+    from .simulate import simulate
 
-        r = simulate_fast(p, y0, c0, t0=t0, duration=dur, **kw)
-    elif engine == "reference":
-        from .simulate import simulate
-
-        r = simulate(p, y0, c0, t0=t0, duration=dur, **kw)
-    else:
-        raise ValueError(f"engine = {engine!r} is not valid; choose reference or fast")
+    r = simulate(p, y0, c0, engine=engine, t0=t0, duration=dur, **kw)
     return CaseRun(name, start, r, (f"{start}: {r.message}",))
 
 

@@ -34,6 +34,7 @@ engine, ``engine="fast"``), :func:`strides_fast` (Poincare-section states only) 
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import types
@@ -64,7 +65,7 @@ __all__ = [
 OUTCOMES: tuple[Outcome, ...] = tuple(Outcome)
 #: Guard codes: the names used by :func:`fowalk.hybrid.active_guards`.
 GUARD_NAMES = ("fell_floor", "touchdown", "heel_off", "toe_pull", "toe_off", "liftoff",
-               "overextended")  # fmt: skip
+               "overextended", "startup_switch")  # fmt: skip
 _KINDS = ("transition", "fell", "nonphysical")
 _MODEL_NAMES = ("ankle", "point-foot", "bslip")  # index = P.MODEL (params.MODELS order)
 
@@ -74,6 +75,8 @@ ZERO_GUARD_TOL = 1e-9
 
 # Guard codes (index into GUARD_NAMES) and status codes (index into OUTCOMES).
 G_FLOOR, G_TOUCHDOWN, G_HEEL_OFF, G_TOE_PULL, G_TOE_OFF, G_LIFTOFF, G_OVEREXT = range(7)
+# Not a guard: the logged end of the start-up gain schedule (leg -1), as in simulate.py.
+G_STARTUP_SWITCH = 7
 K_TRANSITION, K_FELL, K_NONPHYSICAL = range(3)  # index into _KINDS
 # Fields of equations.stance_leg read by the force and length guards (see _k_guard_vals).
 I_F = STANCE_FIELDS.index("F")
@@ -623,7 +626,34 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
     # under strict contact ends the run): handled as events at t0 by the first pass below.
     n_p = _k_chained(t, y, p, strict, cl, cr, pc, pl, pk, pv)
     initial = n_p > 0
+    # The start-up gain schedule switches the stance stiffness at the end of the speed ramp
+    # (a breakpoint); the jump of the stored spring energy is logged and booked there, as
+    # simulate.py does (p_before: the same parameters with the switch not yet made).
+    t_switch = p[P.V_HOLD] + p[P.V_RAMP] if p[P.STARTUP_C2] > 0.5 else np.inf
+    p_before = p.copy()
+    p_before[P.V_RAMP] += 1.0
     while initial or t < t_end - 1e-12:
+        if abs(t - t_switch) <= 1e-9:
+            v_minus = spring_energy(t, y, p_before, 0, cl) + spring_energy(t, y, p_before, 1, cr)
+            v_plus = spring_energy(t, y, p, 0, cl) + spring_energy(t, y, p, 1, cr)
+            e_t = _k_grow1(e_t, n_e)
+            e_i = _k_grow2(e_i, n_e)
+            e_yb = _k_grow2(e_yb, n_e)
+            e_ya = _k_grow2(e_ya, n_e)
+            e_v = _k_grow2(e_v, n_e)
+            e_t[n_e] = t
+            e_i[n_e, 0] = -1
+            e_i[n_e, 1] = G_STARTUP_SWITCH
+            e_i[n_e, 2] = cl
+            e_i[n_e, 3] = cr
+            e_i[n_e, 4] = cl
+            e_i[n_e, 5] = cr
+            e_yb[n_e] = y
+            e_ya[n_e] = y
+            e_v[n_e, 0] = 0.0
+            e_v[n_e, 1] = v_minus - v_plus
+            n_e += 1
+            t_switch = np.inf
         ng = G_N[strict, cl, cr]
         tb = min(_k_next_break(t, y, cl, cr, p, breaks), t_end)
         if initial:
@@ -1026,7 +1056,7 @@ def _kernels(backend_name: str = "numba") -> types.SimpleNamespace:
     run :func:`_k_batch` blocks in parallel.
     ``"python"``: the same source run by the interpreter (slow; for debugging).
     """
-    from .backend import build
+    from .backend import build, numba_caching
 
     ns = build(backend_name)
     glb: dict[str, Any] = dict(globals())
@@ -1035,17 +1065,19 @@ def _kernels(backend_name: str = "numba") -> types.SimpleNamespace:
     glb.update(_tables())
     glb.update(_dop853_tableau())
     out = {}
-    for name in _KERNEL_NAMES:
-        f = globals()[name]
-        g = types.FunctionType(f.__code__, glb, name, f.__defaults__, f.__closure__)
-        if backend_name == "numba":
-            import numba
+    ctx = numba_caching() if backend_name == "numba" else contextlib.nullcontext(False)
+    with ctx as cached:
+        for name in _KERNEL_NAMES:
+            f = globals()[name]
+            g = types.FunctionType(f.__code__, glb, name, f.__defaults__, f.__closure__)
+            if backend_name == "numba":
+                import numba
 
-            # error_model="numpy": a division by zero gives inf/nan as in scipy's C brentq
-            # (the physics keeps backend's Python semantics, like the reference engine)
-            g = numba.njit(error_model="numpy", nogil=True)(g)
-        glb[name] = g
-        out[name] = g
+                # error_model="numpy": a division by zero gives inf/nan as in scipy's C
+                # brentq (the physics keeps backend's Python semantics, like the reference)
+                g = numba.njit(error_model="numpy", nogil=True, cache=cached)(g)
+            glb[name] = g
+            out[name] = g
     return types.SimpleNamespace(**out)
 
 

@@ -22,7 +22,7 @@ from .hybrid import midstride_state
 from .params import WalkerParams, on_gait
 from .returnmap import crossing_index, stride_map
 from .section import ENERGY, EventSection, Section, make_section, strobe_section
-from .simulate import simulate
+from .simulate import simulate, simulate_reference
 
 __all__ = [
     "GEYER_ENERGY_J",
@@ -85,28 +85,8 @@ class Orbit:
 
 
 def _walk(params, t0, y0, c0, duration, rtol, engine):
-    """Walk from ``(t0, y0, c0)`` (``y0 = None``: standing) with the chosen engine.
-
-    The fast engine does not (yet) let a unilateral contact that is violated at ``t = 0``
-    go at once, as the reference engine does for the standing start; so the start-up
-    runs on the reference engine up to the first left touchdown (at most one clock
-    period) and continues fast.
-    """
-    if engine == "reference":
-        return simulate(params, y0, c0, t0=t0, duration=duration, rtol=rtol, atol=rtol)
-    if engine != "fast":
-        raise ValueError(f"engine = {engine!r} is not valid; choose reference or fast")
-    from .engine import simulate_fast
-
-    head = min(duration, params.stride_time_s)  # the let-go happens at t0 only
-    r0 = simulate(params, y0, c0, t0=t0, duration=head, rtol=rtol, atol=rtol,
-                  max_strides=0, sample_dt=head)  # fmt: skip
-    t1 = float(r0.t[-1])
-    if not r0.ok or t1 >= t0 + duration - 1e-12:
-        return r0
-    r = simulate_fast(params, r0.y_final, r0.contacts_final, t0=t1,
-                      duration=t0 + duration - t1, rtol=rtol, atol=rtol)  # fmt: skip
-    return dataclasses.replace(r, events=r0.events + r.events)
+    """Walk from ``(t0, y0, c0)`` (``y0 = None``: standing) with the chosen engine."""
+    return simulate(params, y0, c0, engine=engine, t0=t0, duration=duration, rtol=rtol, atol=rtol)
 
 
 def _starts(params: WalkerParams, start: str):
@@ -441,12 +421,12 @@ def on_section(orbit: Orbit, section: Section, *, rtol: float = 1e-11, tol: floa
     t0, y0 = section_start(orbit.z, p, orbit.section)
     T = p.stride_time_s
     if section.kind == "touchdown":
-        r = simulate(p, y0, orbit.section.contacts, t0=t0, duration=3 * T, rtol=rtol,
+        r = simulate_reference(p, y0, orbit.section.contacts, t0=t0, duration=3 * T, rtol=rtol,
                      atol=rtol, max_strides=0, sample_dt=T)  # fmt: skip
         z0 = section.coords(float(r.t[-1]), r.y_final)
     elif section.kind == "strobe":
         n = int(np.ceil(t0 / T - (section.phase - section.phase0) % 1.0 + 1e-9))
-        r = simulate(p, y0, orbit.section.contacts, t0=t0, duration=section.time(n) - t0,
+        r = simulate_reference(p, y0, orbit.section.contacts, t0=t0, duration=section.time(n) - t0,
                      rtol=rtol, atol=rtol, sample_dt=T)  # fmt: skip
         z0 = section.from_state(r.y_final)
     else:

@@ -104,14 +104,7 @@ def stride_map(
     t0 = section.time(n0)
     y0 = section.to_state(z)
     kw = dict(t0=t0, duration=strides * section.period, rtol=rtol, atol=rtol)
-    if engine == "fast":
-        from .engine import simulate_fast
-
-        r = simulate_fast(params, y0, section.contacts, **kw)
-    elif engine == "reference":
-        r = simulate(params, y0, section.contacts, sample_dt=section.period, **kw)
-    else:
-        raise ValueError(f"engine = {engine!r} is not valid; choose reference or fast")
+    r = simulate(params, y0, section.contacts, engine=engine, sample_dt=section.period, **kw)
     y1 = r.y_final
     on = r.contacts_final == tuple(section.contacts)
     z1 = section.from_state(y1)
@@ -180,13 +173,7 @@ class Trace:
 
 def _run(params, y, contacts, t, duration, engine, rtol, max_strides):
     kw = dict(t0=t, duration=duration, rtol=rtol, atol=rtol, max_strides=max_strides)
-    if engine == "fast":
-        from .engine import simulate_fast
-
-        return simulate_fast(params, y, contacts, sample_dt=duration, **kw)
-    if engine == "reference":
-        return simulate(params, y, contacts, sample_dt=duration, **kw)
-    raise ValueError(f"engine = {engine!r} is not valid; choose reference or fast")
+    return simulate(params, y, contacts, engine=engine, sample_dt=duration, **kw)
 
 
 def _apex_tail(params, t, y, rtol):

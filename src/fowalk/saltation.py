@@ -71,7 +71,7 @@ from .orbits import Orbit, frozen_placement
 from .params import N_PARAMS, WalkerParams
 from .returnmap import crossing_index, event_map, section_start
 from .section import EventSection, Section
-from .simulate import _phase_breaks, next_breakpoint, simulate
+from .simulate import _phase_breaks, next_breakpoint, simulate_reference
 
 __all__ = [
     "SaltationFactors",
@@ -336,8 +336,8 @@ def monodromy(
     t0 = section.time(crossing_index(params))
     T = section.period
     y0 = section.to_state(z)
-    r = simulate(params, y0, section.contacts, t0=t0, duration=T, rtol=sim_rtol, atol=sim_rtol,
-                 sample_dt=T)  # fmt: skip
+    r = simulate_reference(params, y0, section.contacts, t0=t0, duration=T, rtol=sim_rtol,
+                           atol=sim_rtol, sample_dt=T)  # fmt: skip
     if not r.ok or r.contacts_final != tuple(section.contacts):
         raise RuntimeError(
             f"the stride from z did not return to the section: {r.status.value} ({r.message}), "

@@ -54,7 +54,7 @@ from .orbits import Orbit, frozen_placement
 from .params import P, WalkerParams, on_gait
 from .returnmap import crossing_index
 from .saltation import _equation_reset, section_maps
-from .simulate import _phase_breaks, simulate
+from .simulate import _phase_breaks, simulate_reference
 
 __all__ = [
     "CollocationSolution",
@@ -125,7 +125,7 @@ class ShootingProblem:
         self.dim = self.section.dim
         self.T = self.section.period
         self.t0 = self.section.time(crossing_index(self.params))
-        r = simulate(
+        r = simulate_reference(
             self.params, self.section.to_state(orbit.z), self.section.contacts, t0=self.t0,
             duration=self.T, rtol=1e-11, atol=1e-11, sample_dt=self.T,
         )  # fmt: skip
@@ -499,7 +499,7 @@ def collocation_solve(
     tau_c = np.asarray(ca.collocation_points(d, "legendre"))
     ref = problem.reference
     # a densely sampled reference stride for the warm start of the collocation states
-    dense = simulate(
+    dense = simulate_reference(
         problem.params, problem.section.to_state(problem.w_reference[: problem.dim]),
         problem.section.contacts, t0=problem.t0, duration=problem.T, rtol=1e-11, atol=1e-11,
         sample_dt=1e-3,

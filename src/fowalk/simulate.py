@@ -33,7 +33,10 @@ from .equations import N_STATE, SWING, TOE, Contact, slot
 from .hybrid import Guard, Outcome, active_guards, initial_contacts, standing_state, transition
 from .params import P, WalkerParams
 
-__all__ = ["Event", "SimResult", "simulate"]
+__all__ = ["ENGINES", "Event", "SimResult", "simulate", "simulate_reference"]
+
+#: Engines of :func:`simulate`: the compiled engine (:mod:`fowalk.engine`) and this module's.
+ENGINES = ("fast", "reference")
 
 EVENT_TIME_TOL = 1e-10  # s: events closer than this are simultaneous
 ZERO_GUARD_TOL = 1e-9  # guard values within this (N or m) of zero count as "on the guard"
@@ -186,6 +189,7 @@ def simulate(
     y0: np.ndarray | None = None,
     contacts0: tuple[int, int] | None = None,
     *,
+    engine: str = "fast",
     t0: float = 0.0,
     duration: float = 10.0,
     rtol: float = 1e-10,
@@ -195,7 +199,40 @@ def simulate(
     max_strides: int | None = None,
     progress: bool = False,
 ) -> SimResult:
-    """Simulate the walker from ``y0`` with the reference engine.
+    """Simulate the walker from ``y0`` with the compiled or the reference engine.
+
+    ``engine="fast"`` (default) runs :func:`fowalk.engine.simulate_fast`, ``"reference"``
+    runs :func:`simulate_reference`; both take the same steps up to rounding and return
+    the same :class:`SimResult` (``SimResult.engine`` says which ran). ``progress`` (a
+    progress bar on stderr) is shown by the reference engine only. The other arguments are
+    those of :func:`simulate_reference`.
+    """
+    kw = dict(t0=t0, duration=duration, rtol=rtol, atol=atol, max_step=max_step,
+              sample_dt=sample_dt, max_strides=max_strides)  # fmt: skip
+    if engine == "fast":
+        from .engine import simulate_fast
+
+        return simulate_fast(params, y0, contacts0, **kw)
+    if engine == "reference":
+        return simulate_reference(params, y0, contacts0, progress=progress, **kw)
+    raise ValueError(f"engine = {engine!r} is not valid; valid values: {', '.join(ENGINES)}")
+
+
+def simulate_reference(
+    params: WalkerParams,
+    y0: np.ndarray | None = None,
+    contacts0: tuple[int, int] | None = None,
+    *,
+    t0: float = 0.0,
+    duration: float = 10.0,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    max_step: float = 0.02,
+    sample_dt: float = 0.002,
+    max_strides: int | None = None,
+    progress: bool = False,
+) -> SimResult:
+    """Simulate the walker from ``y0`` with the reference engine (scipy DOP853).
 
     Parameters
     ----------

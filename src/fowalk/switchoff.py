@@ -39,14 +39,9 @@ MAX_PERIOD = 4
 
 def _simulate(engine: str, params: WalkerParams, y0, c0, *, t0: float, duration: float,
               rtol: float):  # fmt: skip
-    kw = dict(t0=t0, duration=duration, rtol=rtol, atol=rtol)
-    if engine == "fast":
-        from .engine import simulate_fast
-
-        return simulate_fast(params, y0, c0, **kw)
     from .simulate import simulate
 
-    return simulate(params, y0, c0, **kw)
+    return simulate(params, y0, c0, engine=engine, t0=t0, duration=duration, rtol=rtol, atol=rtol)
 
 
 def _left_touchdowns(r) -> tuple[np.ndarray, np.ndarray]:
