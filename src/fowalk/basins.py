@@ -112,6 +112,8 @@ class BasinSpec:
         Convergence / periodicity tolerance (s, m, m/s), see the module docstring.
     rtol : float
         Integrator tolerance (atol is the same number).
+    max_step : float
+        Largest integrator step (s); the guards are checked at its quarter points.
     """
 
     axes: tuple[str, str] = ("vx", "y")
@@ -123,6 +125,7 @@ class BasinSpec:
     engine: str = "fast"
     tol: float = 1e-3
     rtol: float = 1e-9
+    max_step: float = 0.02
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "axes", tuple(self.axes))
@@ -186,6 +189,10 @@ class BasinSpec:
             raise ParameterError(f"tol = {self.tol!r} is out of range; valid range (0, 1)")
         if not (0 < self.rtol < 1e-3):
             raise ParameterError(f"rtol = {self.rtol!r} is out of range; valid range (0, 1e-3)")
+        if not (0 < self.max_step <= 1):
+            raise ParameterError(
+                f"max_step = {self.max_step!r} is out of range; valid range (0, 1] (s)"
+            )
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -362,7 +369,7 @@ def run_block(task: dict) -> dict:
 
     ``task`` holds plain data only: ``cells`` (flat indices), ``z`` (cells x dim section
     states), ``params`` (effective parameter dict), ``phase``, ``t0``, ``strides``,
-    ``engine``, ``rtol``, ``tol``, ``ref`` and ``threads``.
+    ``engine``, ``rtol``, ``max_step``, ``tol``, ``ref`` and ``threads``.
     """
     from .section import strobe_section
 
@@ -377,7 +384,7 @@ def run_block(task: dict) -> dict:
 
         b = simulate_batch(
             params, y0s, tuple(int(c) for c in sec.contacts), t0=t0, n_strides=K,
-            n_jobs=int(task.get("threads", 1)), rtol=rtol,
+            n_jobs=int(task.get("threads", 1)), rtol=rtol, max_step=float(task["max_step"]),
         )  # fmt: skip
         td_t = b.section_times[:, 1:]
         td_y = b.section_states[:, 1:]
@@ -398,7 +405,7 @@ def run_block(task: dict) -> dict:
         for m in range(M):
             r = simulate_reference(
                 params, y0s[m], sec.contacts, t0=t0, duration=3.0 * T * (K + 2), rtol=rtol,
-                atol=rtol, sample_dt=T, max_strides=K - 1,
+                atol=rtol, sample_dt=T, max_strides=K - 1, max_step=float(task["max_step"]),
             )  # fmt: skip
             outcomes[m] = OUTCOMES.index(r.status)
             tds = [e for e in r.events if e.name == "touchdown" and e.leg == 0][:K]
@@ -817,6 +824,7 @@ def run_sweep(
         "strides": int(spec.strides),
         "engine": spec.engine,
         "rtol": spec.rtol,
+        "max_step": spec.max_step,
         "tol": spec.tol,
         "ref": sweep.ref,
         "threads": int(threads),
@@ -1019,6 +1027,7 @@ def spec_from_args(args) -> BasinSpec:
         engine=args.engine,
         tol=args.tol,
         rtol=args.rtol,
+        max_step=args.max_step,
     )
 
 
@@ -1113,6 +1122,7 @@ def add_basin_parser(sub, add_param_args) -> None:
     sp.add_argument("--engine", choices=list(ENGINES), default="fast")
     sp.add_argument("--tol", type=float, default=1e-3, help="convergence tolerance (s, m, m/s)")
     sp.add_argument("--rtol", type=float, default=1e-9, help="integrator tolerance")
+    sp.add_argument("--max-step", type=float, default=0.02, help="largest integrator step (s)")
     sp.add_argument(
         "--out",
         default=None,

@@ -465,6 +465,19 @@ def _k_dense(F, y_old, t_old, h, t, out):
         out[i] += y_old[i]
 
 
+def _k_hermite(y_old, K, y_new, h, out):
+    """Cubic Hermite interpolant of a step (ends ``y_old``, ``y_new``; slopes ``K[0]``,
+    ``K[12]``) at a quarter, half and three quarters of it, into ``out[1:4]``."""
+    for k in range(1, 4):
+        x = 0.25 * k
+        h00 = (1.0 + 2.0 * x) * (1.0 - x) * (1.0 - x)
+        h10 = x * (1.0 - x) * (1.0 - x) * h
+        h01 = x * x * (3.0 - 2.0 * x)
+        h11 = x * x * (x - 1.0) * h
+        for i in range(N_STATE):
+            out[k, i] = h00 * y_old[i] + h10 * K[0, i] + h01 * y_new[i] + h11 * K[12, i]
+
+
 def _k_gdense(code, leg, cl, cr, t, p, F, y_old, t_old, h, tmp):
     _k_dense(F, y_old, t_old, h, t, tmp)
     return _k_guard(code, leg, cl, cr, t, tmp, p)
@@ -728,18 +741,49 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                     first_step = max(h_next, 1e-6)
                 elif first_step < 0.0:
                     first_step = max(h, 1e-6)
-                _k_dense_prep(t_old, y_old, y_new, h, p, cl, cr, K, F, tmp)
                 # guard crossings at the step end and three interior points
                 dt4 = (t_new - t_old) / 4.0
                 for k in range(1, 5):
                     tg[k] = k * dt4 + t_old
                 tg[4] = t_new
-                for k in range(1, 4):
-                    _k_dense(F, y_old, t_old, h, tg[k], yg[k])
                 for i in range(n):
                     yg[4, i] = y_new[i]  # the step end itself (sol(t_new) up to rounding)
+                # The 7th-order dense output costs 3 more field evaluations. It is built
+                # when output samples fall in the step, or when the screen below is
+                # suspicious; otherwise the interior check points are screened on the
+                # cubic Hermite interpolant of the step's ends (free: y and f at both
+                # ends). The screen differs from the dense output by O(h^4): measured on
+                # case2 at rtol 1e-9, up to 2e-6 m in height and 4e-5 m/s at h = 0.02 s.
+                # Suspicious: a sign change at a check point, or an interior value below
+                # both end values (a dip that may cross zero between the ends). Then the
+                # dense output is built and the interior values are recomputed on it, so
+                # the guard crossings are those of the reference engine except for a dip
+                # whose ends are within the screen's error of its bottom.
+                dense_ok = record and next_sample <= t_new
+                if dense_ok:
+                    _k_dense_prep(t_old, y_old, y_new, h, p, cl, cr, K, F, tmp)
+                    for k in range(1, 4):
+                        _k_dense(F, y_old, t_old, h, tg[k], yg[k])
+                else:
+                    _k_hermite(y_old, K, y_new, h, yg)
                 for k in range(1, 5):
                     _k_guard_vals(tg[k], yg[k], p, cl, cr, n_a, a_code, a_leg, gk[k])
+                if not dense_ok:
+                    suspect = False
+                    for j in range(n_a):
+                        ga = g_prev[j]
+                        lo = min(g_prev[j], gk[4, j])
+                        for k in range(1, 5):
+                            gb = gk[k, j]
+                            if (ga > 0.0 and gb <= 0.0) or (k < 4 and gb < lo):
+                                suspect = True
+                            ga = gb
+                    if suspect:
+                        dense_ok = True
+                        _k_dense_prep(t_old, y_old, y_new, h, p, cl, cr, K, F, tmp)
+                        for k in range(1, 4):
+                            _k_dense(F, y_old, t_old, h, tg[k], yg[k])
+                            _k_guard_vals(tg[k], yg[k], p, cl, cr, n_a, a_code, a_leg, gk[k])
                 n_f = 0
                 for j in range(n_a):
                     ga = g_prev[j]
@@ -1022,6 +1066,7 @@ _KERNEL_NAMES = (
     "_k_step",
     "_k_dense_prep",
     "_k_dense",
+    "_k_hermite",
     "_k_gdense",
     "_k_brentq",
     "_k_grow1",
