@@ -228,6 +228,10 @@ def test_resume_after_sigkill(gait, spec, serial, tmp_path):
     killed = read_basin(out)  # a complete file, not a torn one
     k_done = int(killed["done"].values.sum())
     assert 2 <= k_done < 9
+    # the finished cells are in the file's block journal (one block per cell here), which
+    # read_basin merged in; the NetCDF file itself is still the header written at the start
+    journal = tmp_path / ".killed.nc.blocks"
+    assert len(list(journal.glob("block-*.npz"))) == k_done
     done = killed["done"].values == 1
     for v in VARS:  # finished cells are already final
         assert np.array_equal(killed[v].values[done], serial[1].dataset[v].values[done],
@@ -239,6 +243,26 @@ def test_resume_after_sigkill(gait, spec, serial, tmp_path):
     assert s["cells"] == 9 and s["complete"]
     _same(read_basin(out), serial[1].dataset)
     assert not list(tmp_path.glob(".killed.nc.*.tmp"))
+    assert not journal.exists()  # merged into the file at the end
+
+
+def test_foreign_or_corrupt_journal_block_is_an_error(gait, spec, serial, tmp_path):
+    """A journal block made for other settings, or a damaged one, is refused."""
+    import shutil
+
+    from fowalk.storage import write_block
+
+    p, orbit = gait
+    out = tmp_path / "j.nc"
+    shutil.copy(serial[0], out)
+    cells = np.array([0])
+    write_block(out, "0123456789abcdef", 0, {"cells": cells, "outcome": np.array([0])})
+    with pytest.raises(BasinFileError, match="belongs to another sweep"):
+        read_basin(out)
+    block = tmp_path / ".j.nc.blocks" / "block-00000000.npz"
+    block.write_bytes(b"PK\x03\x04 not a zip archive")
+    with pytest.raises(BasinFileError, match="corrupt journal block"):
+        basins.run_sweep(spec, p, out=out, backend="serial")
 
 
 def test_mismatched_or_corrupt_file_is_an_error(gait, spec, serial, tmp_path, capsys):
@@ -272,3 +296,25 @@ def test_plot_basin_file(serial, tmp_path, capsys):
     assert main(["plot", str(serial[0]), "--out", str(png)]) == 0
     assert png.stat().st_size > 10_000
     assert str(png) in capsys.readouterr().out
+
+
+def test_classes_do_not_depend_on_the_integrator_tolerance(gait) -> None:
+    """The default rtol (1e-6) classifies the cells as rtol 1e-9 does (fast engine): the
+    integration error, ~1e-7 m over 10 strides, is far below the convergence tolerance."""
+    p, orbit = gait
+    kw = dict(axes=("vx", "y"), grid=(8, 8), strides=8, fp=True)
+    runs = [
+        basins.run_sweep(
+            basins.BasinSpec(**kw, rtol=r), p, orbit=orbit, backend="serial", threads=2
+        ).dataset  # fmt: skip
+        for r in (1e-6, 1e-9)
+    ]
+    a, b = (ds["outcome"].values for ds in runs)
+    assert (a == basins.CLASSES.index("converged")).sum() >= 16  # the test sees both classes
+    assert (a != basins.CLASSES.index("converged")).sum() >= 4
+    # On 48 x 48 grids 0-3 boundary cells of 2304 change class between any two of rtol
+    # 1e-6, 1e-9 and 1e-11 (docs/performance.md); here at most one of 64.
+    assert (a != b).sum() <= 1
+    both = (a == b) & (a == basins.CLASSES.index("converged"))
+    da, db = (ds["distance"].values[both] for ds in runs)
+    assert np.abs(da - db).max() < 1e-5  # distance to the orbit (scaled), vs tol = 1e-3

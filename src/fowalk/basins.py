@@ -111,7 +111,10 @@ class BasinSpec:
     tol : float
         Convergence / periodicity tolerance (s, m, m/s), see the module docstring.
     rtol : float
-        Integrator tolerance (atol is the same number).
+        Integrator tolerance (atol is the same number). The default 1e-6 keeps the
+        integration error (~1e-7 m over 10 strides) four orders below ``tol``; on 48 x 48
+        grids of case1 and case2 it changes the class of no more cells than rtol 1e-9 or
+        1e-11 do against each other (0-3 boundary cells in 2304; ``docs/performance.md``).
     max_step : float
         Largest integrator step (s); the guards are checked at its quarter points.
     """
@@ -124,7 +127,7 @@ class BasinSpec:
     limits: tuple[tuple[float, float], tuple[float, float]] | None = None
     engine: str = "fast"
     tol: float = 1e-3
-    rtol: float = 1e-9
+    rtol: float = 1e-6
     max_step: float = 0.02
 
     def __post_init__(self) -> None:
@@ -780,7 +783,15 @@ def run_sweep(
     BasinResult
     """
     from .section import strobe_section
-    from .storage import BasinFileError, read_basin, remove_stale_temporaries, write_basin
+    from .storage import (
+        BasinFileError,
+        clear_journal,
+        journal_key,
+        read_basin,
+        remove_stale_temporaries,
+        write_basin,
+        write_block,
+    )
 
     if backend not in BACKENDS:
         raise ParameterError(f"backend = {backend!r} is not valid; choose one of: {BACKENDS}")
@@ -790,10 +801,12 @@ def run_sweep(
         raise ParameterError(f"block_size = {block_size!r} is out of range; valid range [1, inf)")
     t_start = time.perf_counter()
     sweep = None
+    key = None  # of the file's journal: the hash of the settings stored in the file
     if out is not None:
         remove_stale_temporaries(out)
         if Path(out).exists() and not overwrite:
             ds = read_basin(out)
+            key = journal_key(ds)
             from .storage import require_compatible
 
             require_compatible(ds, out, params.to_dict(), spec.to_dict())
@@ -805,12 +818,15 @@ def run_sweep(
         if orbit is None:
             from .orbits import find_orbit
 
-            orbit = find_orbit(params)
+            orbit = find_orbit(params, engine=spec.engine)
         sweep = _prepare(spec, params, orbit)
         for name, (dt, fill, _) in _CELL_VARS.items():
             sweep.arrays[name] = np.full(spec.grid, fill, dtype=dt)
         if out is not None:
-            write_basin(out, sweep.dataset())
+            clear_journal(out)  # of an overwritten file
+            ds = sweep.dataset()
+            write_basin(out, ds)
+            key = journal_key(ds)
     done = sweep.arrays["done"].reshape(-1)
     pending = np.flatnonzero(done == 0)
     size = _default_block(spec.n_cells) if block_size is None else int(block_size)
@@ -835,17 +851,21 @@ def run_sweep(
     try:
         for res in _execute(tasks, backend, scheduler, n_jobs):
             cells = res["cells"]
-            for name in _CELL_VARS:
-                if name == "done":
-                    continue
+            names = [name for name in _CELL_VARS if name != "done"]
+            for name in names:
                 sweep.arrays[name].reshape(-1)[cells] = res[name]
             sweep.arrays["done"].reshape(-1)[cells] = 1
             computed += len(cells)
-            if out is not None:
-                write_basin(out, sweep.dataset())
+            if out is not None:  # saved at once: a killed sweep loses no finished block
+                block = {"cells": np.asarray(cells, dtype=np.int64)}
+                block.update({name: np.asarray(res[name]) for name in names})
+                write_block(out, key, int(cells[0]), block)
             bar.update(len(cells))
     finally:
         bar.close()
+        if out is not None and computed:  # the journal's blocks into the file, then drop it
+            write_basin(out, sweep.dataset())
+            clear_journal(out)
     ds = sweep.dataset()
     summary = summarize(ds)
     summary.update(
@@ -1121,7 +1141,7 @@ def add_basin_parser(sub, add_param_args) -> None:
     sp.add_argument("--block-size", type=int, default=None, help="cells per block")
     sp.add_argument("--engine", choices=list(ENGINES), default="fast")
     sp.add_argument("--tol", type=float, default=1e-3, help="convergence tolerance (s, m, m/s)")
-    sp.add_argument("--rtol", type=float, default=1e-9, help="integrator tolerance")
+    sp.add_argument("--rtol", type=float, default=1e-6, help="integrator tolerance")
     sp.add_argument("--max-step", type=float, default=0.02, help="largest integrator step (s)")
     sp.add_argument(
         "--out",

@@ -19,7 +19,7 @@ import numpy as np
 from .equations import N_STATE, Contact, S
 from .params import WalkerParams, preset
 
-__all__ = ["ON_GAIT", "bench_engine", "walking_start"]
+__all__ = ["ON_GAIT", "bench_engine", "bench_routes", "walking_start"]
 
 #: Overrides of the presets' standing start-up for a run that starts on the gait (the
 #: mid-stride initial condition), as prescribed next to ``params._STARTUP``: no clock
@@ -219,5 +219,100 @@ def bench_engine(
         "engine_steps_per_stride": fast.n_steps / n_fast,
         "compile_s": compile_s,
     }
+    out.update(_machine())
+    return out
+
+
+def bench_routes(name: str = "case2", rtol: float = 1e-9, *, repeats: int = 3) -> dict[str, Any]:
+    """The two engine routes of issue 3 on the same stride: numba DOP853 against CasADi.
+
+    One stride of the preset's gait (started on it, :func:`fowalk.params.on_gait`). The
+    numba engine (:func:`fowalk.engine.strides_fast`) integrates it with the whole hybrid
+    logic: breakpoints, guard checks, event location, resets. The CasADi routes are given
+    the stride's mode sequence and event times from the reference engine and integrate only
+    the smooth pieces (:meth:`fowalk.shooting.ShootingProblem.flow`), so they are timed on
+    less work than a CasADi engine would do: the event location and the hybrid logic
+    between calls are left out. Routes: ``cvodes`` (Adams), ``erk`` (CasADi's adaptive
+    Runge-Kutta 5(4), which also offers events) and ``erk_jit`` (the same wrapped in a
+    function compiled to C with the system compiler; left out without one).
+
+    Returns
+    -------
+    dict
+        ``<route>_s_per_stride`` (minimum over ``repeats``), ``<route>_defect`` (largest
+        |difference| of X, Y, VX, VY (m, m/s) at the piece ends against the reference
+        stride at rtol 1e-11), ``numba_s_per_stride`` (one clock period, from the
+        section state), ``numba_defect`` (|Y, VX, VY after one period - start|: the orbit
+        is periodic), ``numba_sections_s_per_stride`` (the same period with
+        :func:`fowalk.engine.strides_fast`), ``erk_jit_compile_s``, the settings and the
+        machine.
+    """
+    import shutil
+
+    import casadi as ca
+
+    from . import engine
+    from .orbits import find_orbit
+    from .params import on_gait
+    from .returnmap import crossing_index
+    from .section import strobe_section
+    from .shooting import ShootingProblem
+
+    p = on_gait(preset(name))
+    sec = strobe_section(p)
+    orbit = find_orbit(p, sec)
+    out: dict[str, Any] = {"preset": name, "rtol": rtol}
+
+    def timed(f) -> tuple[float, Any]:
+        best, val = math.inf, None
+        for _ in range(repeats):
+            t = time.perf_counter()
+            val = f()
+            best = min(best, time.perf_counter() - t)
+        return best, val
+
+    routes = ["cvodes", "erk"] + (["erk_jit"] if shutil.which("cc") or shutil.which("gcc") else [])
+    for route in routes:
+        prob = ShootingProblem(orbit, rtol=rtol, plugin="cvodes" if route == "cvodes" else "erk")
+        starts, t, h = prob._starts(prob.w_reference)
+        xs = [ca.DM(x) for x in starts]
+        if route == "erk_jit":
+            tc = time.perf_counter()
+            for key in {tuple(int(c) for c in seg.contacts) for seg in prob.segments}:
+                F = prob.integrator(key)
+                x0, pp = ca.MX.sym("x0", F.size1_in(0)), ca.MX.sym("p", 2)
+                G = ca.Function(
+                    "G", [x0, pp], [F(x0=x0, p=pp)["xf"]],
+                    {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}},
+                )  # fmt: skip
+                prob._integrators[key] = lambda x0, p, G=G: {"xf": G(x0, p)}
+            out["erk_jit_compile_s"] = time.perf_counter() - tc
+        wall, ends = timed(
+            lambda prob=prob, xs=xs, t=t, h=h: [
+                prob.flow(k, xs[k], float(t[k]), float(h[k])) for k in range(prob.n_seg)
+            ]
+        )
+        ref = [np.asarray(prob.reference.events[k].y_before[:4]) for k in range(prob.n_seg - 1)]
+        d = [np.abs(np.asarray(ends[k]).ravel()[:4] - ref[k]).max() for k in range(prob.n_seg - 1)]
+        out[f"{route}_s_per_stride"] = wall
+        out[f"{route}_defect"] = float(max(d))
+        out["segments"] = prob.n_seg
+
+    engine.compile_engine()
+    t0, T = sec.time(crossing_index(p)), sec.period
+    y0 = sec.to_state(orbit.z)
+    wall, r = timed(
+        lambda: engine.simulate_fast(
+            p, y0, sec.contacts, t0=t0, duration=T, rtol=rtol, atol=rtol, sample_dt=T
+        )  # fmt: skip
+    )
+    out["numba_s_per_stride"] = wall
+    mass = [S.Y, S.VX, S.VY]  # X advances by the stride length
+    out["numba_defect"] = float(np.abs(r.y_final[mass] - y0[mass]).max())
+    # the same period in the section-only kernel (no time series, no Python objects)
+    pv = p.vector()
+    out["numba_sections_s_per_stride"], _ = timed(
+        lambda: engine.strides_fast(pv, p.model, y0, sec.contacts, t0, 10, rtol=rtol, max_time=T)
+    )
     out.update(_machine())
     return out

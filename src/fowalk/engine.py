@@ -465,6 +465,19 @@ def _k_dense(F, y_old, t_old, h, t, out):
         out[i] += y_old[i]
 
 
+def _k_dense_row(F, y_old, t_old, h, t, out, row):
+    """:func:`_k_dense` into row ``row`` of ``out`` (no array view is made)."""
+    x = (t - t_old) / h
+    for i in range(N_STATE):
+        out[row, i] = 0.0
+    for k in range(6, -1, -1):
+        w = x if (6 - k) % 2 == 0 else 1.0 - x
+        for i in range(N_STATE):
+            out[row, i] = (out[row, i] + F[k, i]) * w
+    for i in range(N_STATE):
+        out[row, i] += y_old[i]
+
+
 def _k_hermite(y_old, K, y_new, h, out):
     """Cubic Hermite interpolant of a step (ends ``y_old``, ``y_new``; slopes ``K[0]``,
     ``K[12]``) at a quarter, half and three quarters of it, into ``out[1:4]``."""
@@ -538,6 +551,23 @@ def _k_brentq(code, leg, cl, cr, p, F, y_old, t_old, h, tmp, xa, xb, xtol, rtol)
             xcur += delta if sbis > 0 else -delta
         fcur = _k_gdense(code, leg, cl, cr, xcur, p, F, y_old, t_old, h, tmp)
     return xcur
+
+
+def _k_reserve1(a, n):
+    """``a`` with room for ``n`` rows (at least doubled when it grows)."""
+    if n <= a.shape[0]:
+        return a
+    b = np.empty(max(2 * a.shape[0] + 16, n), a.dtype)
+    b[: a.shape[0]] = a
+    return b
+
+
+def _k_reserve2(a, n):
+    if n <= a.shape[0]:
+        return a
+    b = np.empty((max(2 * a.shape[0] + 16, n), a.shape[1]), a.dtype)
+    b[: a.shape[0]] = a
+    return b
 
 
 def _k_grow1(a, n):
@@ -816,6 +846,10 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                     delta = (next_sample + sample_dt) - next_sample
                     cnt = int(math.ceil((te + 1e-15 - next_sample) / sample_dt))
                     last = next_sample
+                    if cnt > 0:
+                        s_t = _k_reserve1(s_t, n_s + cnt)
+                        s_y = _k_reserve2(s_y, n_s + cnt)
+                        s_c = _k_reserve2(s_c, n_s + cnt)
                     for k in range(cnt):
                         if k == 0:
                             ts = next_sample
@@ -823,11 +857,8 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                             ts = next_sample + sample_dt
                         else:
                             ts = next_sample + k * delta
-                        s_t = _k_grow1(s_t, n_s)
-                        s_y = _k_grow2(s_y, n_s)
-                        s_c = _k_grow2(s_c, n_s)
                         s_t[n_s] = ts
-                        _k_dense(F, y_old, t_old, h, ts, s_y[n_s])
+                        _k_dense_row(F, y_old, t_old, h, ts, s_y, n_s)
                         s_c[n_s, 0] = cl
                         s_c[n_s, 1] = cr
                         n_s += 1
@@ -1067,6 +1098,9 @@ _KERNEL_NAMES = (
     "_k_dense_prep",
     "_k_dense",
     "_k_hermite",
+    "_k_dense_row",
+    "_k_reserve1",
+    "_k_reserve2",
     "_k_gdense",
     "_k_brentq",
     "_k_grow1",

@@ -108,12 +108,24 @@ class ShootingProblem:
     params : WalkerParams, optional
         Parameters of the map (default ``orbit.params``; e.g. frozen placement).
     rtol : float
-        CVODES tolerance (relative = absolute).
+        Integrator tolerance (relative = absolute).
+    plugin : {"cvodes", "erk"}
+        CasADi integrator of the flows: CVODES (Adams, with error control on the forward
+        sensitivities; the default) or CasADi's explicit adaptive Runge-Kutta 5(4)
+        (``erk``, used by :func:`fowalk.bench.bench_routes`).
     """
 
     def __init__(
-        self, orbit: Orbit, params: WalkerParams | None = None, *, rtol: float = 1e-12
+        self,
+        orbit: Orbit,
+        params: WalkerParams | None = None,
+        *,
+        rtol: float = 1e-12,
+        plugin: str = "cvodes",
     ) -> None:
+        if plugin not in ("cvodes", "erk"):
+            raise ValueError(f"plugin = {plugin!r} is not valid; valid values: cvodes, erk")
+        self.plugin = plugin
         # After the start-up ramp the map is the same at every crossing; without the ramp
         # (on_gait) the first crossing already is that map, and absolute times stay near
         # 1 s instead of ~40 s, which keeps the event residuals resolvable to 1e-13.
@@ -199,7 +211,7 @@ class ShootingProblem:
     # flows, guards, resets
     # ----------------------------------------------------------------------------------
     def integrator(self, contacts: tuple[int, int]) -> ca.Function:
-        """CVODES flow of mode ``contacts`` over one piece: ``(x0, p = [t_a, h]) -> xf``."""
+        """Flow of mode ``contacts`` over one piece: ``(x0, p = [t_a, h]) -> xf``."""
         key = tuple(int(c) for c in contacts)
         if key not in self._integrators:
             s = ca.SX.sym("s")
@@ -212,15 +224,11 @@ class ShootingProblem:
             f = ca.vertcat(*_ca.rhs(tt, yf, psx, key[0], key[1])[:N_PHYS])
             f = ca.substitute(f, psx, ca.DM(self.p))
             dae = {"x": x, "p": ca.vertcat(ta, hh), "t": s, "ode": hh * f}
-            opts = {
-                "abstol": self.rtol,
-                "reltol": self.rtol,
-                "linear_multistep_method": "adams",
-                "fsens_err_con": True,
-                "max_num_steps": 200000,
-            }
+            opts = {"abstol": self.rtol, "reltol": self.rtol, "max_num_steps": 200000}
+            if self.plugin == "cvodes":
+                opts.update(linear_multistep_method="adams", fsens_err_con=True)
             self._integrators[key] = ca.integrator(
-                f"F_{key[0]}{key[1]}", "cvodes", dae, 0.0, 1.0, opts
+                f"F_{key[0]}{key[1]}", self.plugin, dae, 0.0, 1.0, opts
             )
         return self._integrators[key]
 

@@ -1,14 +1,24 @@
 """Self-describing, resumable basin files: NetCDF-4 (HDF5) through xarray and h5netcdf.
 
-Design: the whole (small) file is rewritten after every finished block of cells, into a
-temporary file next to the destination that is flushed, ``fsync``-ed and moved into place
-with :func:`os.replace`. A reader therefore always sees either the previous complete file
-or the new complete file, never a half-written HDF5 file (HDF5 itself is not safe against
-a process killed in the middle of an in-place write). Which cells are finished is stored
-per cell (the ``done`` variable), so a resumed sweep recomputes nothing that was saved and
-does not depend on the block size. The cost is one rewrite per block: a 512 x 512 sweep
-with its seven per-cell variables is a few MB compressed, against minutes of computing per
-block.
+Design: the NetCDF file is only ever rewritten whole, into a temporary file next to the
+destination that is flushed, ``fsync``-ed and moved into place with :func:`os.replace`. A
+reader therefore always sees either the previous complete file or the new complete file,
+never a half-written HDF5 file (HDF5 itself is not safe against a process killed in the
+middle of an in-place write). It is written when a sweep starts and when it ends.
+
+In between, every finished block of cells is saved at once as a small ``.npz`` file (the
+block's cell indices and per-cell values, no pickles) in the file's *block journal*, the
+directory ``.<name>.blocks`` next to it, with the same temporary-file, ``fsync`` and
+rename steps. :func:`read_basin` merges the journal into the dataset it returns, so a
+reader, a plot or a resumed sweep sees every finished block; the end of a sweep writes the
+merged NetCDF file and removes the journal. A journal block is tied to its file by a hash
+of the file's settings (:func:`journal_key`): a block from another sweep is an error, not
+a silent mix. Rewriting the whole file after every block instead (the first design) cost
+12 s of a 55 s 128 x 128 sweep on 2 cores (64 rewrites of 0.1-0.2 s, competing with the
+workers for the CPU); a journal block takes milliseconds.
+
+Which cells are finished is stored per cell (the ``done`` variable), so a resumed sweep
+recomputes nothing that was saved and does not depend on the block size.
 
 Everything needed to interpret or resume the file is inside it: the coordinates of both
 axes (absolute and as offsets from the fixed point), the full parameter set (requested and
@@ -19,8 +29,10 @@ fowalk and its numerical libraries. No pickles: attributes are JSON strings and 
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -30,11 +42,14 @@ import numpy as np
 __all__ = [
     "FORMAT",
     "BasinFileError",
+    "clear_journal",
     "is_basin_file",
+    "journal_key",
     "looks_like_basin",
     "read_basin",
     "require_compatible",
     "write_basin",
+    "write_block",
 ]
 
 FORMAT = "fowalk-basin/1"
@@ -84,34 +99,112 @@ def write_basin(path: str | Path, ds: Any) -> None:
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-        try:  # make the rename itself durable
-            dfd = os.open(path.parent, os.O_RDONLY)
-            try:
-                os.fsync(dfd)
-            finally:
-                os.close(dfd)
-        except OSError:  # pragma: no cover (directories cannot be fsync-ed everywhere)
-            pass
+        _fsync_dir(path.parent)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
 
 
 def remove_stale_temporaries(path: str | Path) -> int:
-    """Delete temporary files left next to ``path`` by a killed writer; returns how many.
+    """Delete temporary files left next to ``path`` (and in its journal) by a killed
+    writer; returns how many.
 
     Only one sweep may write a given file at a time (this is not checked).
     """
     path = Path(path)
     n = 0
-    for f in path.parent.glob(f".{path.name}.*.tmp"):
+    stale = [*path.parent.glob(f".{path.name}.*.tmp"), *_journal(path).glob(".*.tmp")]
+    for f in stale:
         f.unlink(missing_ok=True)
         n += 1
     return n
 
 
+def _journal(path: Path) -> Path:
+    return path.with_name(f".{path.name}.blocks")
+
+
+def _fsync_dir(d: Path) -> None:
+    try:  # make a rename durable
+        dfd = os.open(d, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    except OSError:  # pragma: no cover (directories cannot be fsync-ed everywhere)
+        pass
+
+
+def journal_key(ds: Any) -> str:
+    """Hash of the settings stored in basin dataset ``ds`` (parameters, sweep, orbit)."""
+    h = hashlib.sha256()
+    for k in ("format", "params_json", "effective_params_json", "spec_json", "orbit_json"):
+        h.update(str(ds.attrs.get(k, "")).encode())
+    return h.hexdigest()[:16]
+
+
+def write_block(path: str | Path, key: str, index: int, arrays: dict[str, np.ndarray]) -> None:
+    """Save one finished block in the journal of basin file ``path`` (atomic, fsync-ed).
+
+    ``key``: :func:`journal_key` of the file; ``index``: block number (the file name);
+    ``arrays``: ``cells`` (flat cell indices, shape (n,)) and one (n,) array per cell
+    variable.
+    """
+    d = _journal(Path(path))
+    d.mkdir(exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, key=np.array(key), **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, d / f"block-{int(index):08d}.npz")
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    _fsync_dir(d)
+
+
+def clear_journal(path: str | Path) -> None:
+    """Remove the block journal of ``path`` (after its blocks are in the NetCDF file)."""
+    shutil.rmtree(_journal(Path(path)), ignore_errors=True)
+
+
+def _merge_journal(ds: Any, path: Path) -> Any:
+    """``ds`` with the journal's finished blocks written into its cell variables."""
+    files = sorted(_journal(path).glob("block-*.npz"))
+    if not files:
+        return ds
+    key = journal_key(ds)
+    n_cells = ds["done"].size
+    for f in files:
+        try:
+            with np.load(f, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except Exception as exc:
+            raise BasinFileError(
+                f"{str(f)!r} is a corrupt journal block of {str(path)!r} ({type(exc).__name__}: "
+                f"{exc}); delete it (its cells are recomputed) or use --overwrite"
+            ) from None
+        if str(data.pop("key", "")) != key:
+            raise BasinFileError(
+                f"{str(f)!r} belongs to another sweep than {str(path)!r} (settings differ); "
+                "delete the journal or use --overwrite"
+            )
+        cells = data.pop("cells", None)
+        ok = cells is not None and cells.ndim == 1 and ((0 <= cells) & (cells < n_cells)).all()
+        ok = ok and all(k in ds and v.shape == cells.shape for k, v in data.items())
+        if not ok:
+            raise BasinFileError(f"{str(f)!r} is a corrupt journal block of {str(path)!r}")
+        for k, v in data.items():
+            ds[k].values.reshape(-1)[cells] = v
+        ds["done"].values.reshape(-1)[cells] = 1
+    return ds
+
+
 def read_basin(path: str | Path):
-    """Load a basin file fully into memory (an ``xarray.Dataset``; the file is closed).
+    """Load a basin file fully into memory (an ``xarray.Dataset``; the file is closed),
+    with the finished blocks of its journal (an unfinished or killed sweep) merged in.
 
     Raises
     ------
@@ -150,7 +243,7 @@ def read_basin(path: str | Path):
     for var in ("done", "outcome"):
         if var not in ds:
             raise BasinFileError(f"{str(path)!r} is a corrupt basin file: no {var!r} variable")
-    return ds
+    return _merge_journal(ds, path)
 
 
 def _diff(a: dict, b: dict, prefix: str = "") -> list[str]:
