@@ -299,7 +299,7 @@ def test_plot_basin_file(serial, tmp_path, capsys):
 
 
 def test_classes_do_not_depend_on_the_integrator_tolerance(gait) -> None:
-    """The default rtol (1e-6) classifies the cells as rtol 1e-9 does (fast engine): the
+    """rtol 1e-6 classifies the cells as the default rtol 1e-9 does (fast engine): the
     integration error, ~1e-7 m over 10 strides, is far below the convergence tolerance."""
     p, orbit = gait
     kw = dict(axes=("vx", "y"), grid=(8, 8), strides=8, fp=True)

@@ -106,7 +106,7 @@ def test_failures_detected_identically(case: str, expected: Outcome) -> None:
 
 def test_strides_fast_matches_simulate_fast() -> None:
     p, y0, c0, t0 = start("case2")
-    res = engine.strides_fast(p.vector(), "ankle", y0, c0, t0, 5, rtol=1e-10)
+    res = engine.strides_fast(p.vector(), "ankle", y0, c0, t0, 5, rtol=1e-10, ledger=True)
     sim = engine.simulate_fast(p, y0, c0, t0=t0, duration=40.0, rtol=1e-10, atol=1e-10,
                                max_strides=4)  # fmt: skip
     td = [e for e in sim.events if e.name == "touchdown" and e.leg == 0]
@@ -117,6 +117,20 @@ def test_strides_fast_matches_simulate_fast() -> None:
     np.testing.assert_allclose(res.section_states[1:], [e.y_after for e in td], atol=1e-10)
     assert res.stride_speeds.shape == (5,)
     assert res.event_times.shape == (len(sim.events),)
+
+
+def test_ledger_out_of_error_control_keeps_the_mechanics() -> None:
+    """strides_fast without the ledger in the error norm (the default): fewer steps, the same
+    mechanical states (to the tolerance), and ledger integrals that are only rough."""
+    p, y0, c0, t0 = start("case2")
+    a = engine.strides_fast(p.vector(), "ankle", y0, c0, t0, 5, rtol=1e-10, ledger=True)
+    b = engine.strides_fast(p.vector(), "ankle", y0, c0, t0, 5, rtol=1e-10)
+    assert b.n_steps < 0.8 * a.n_steps  # measured: about 2/3
+    np.testing.assert_allclose(b.section_times, a.section_times, rtol=0, atol=1e-9)  # s
+    phys = slice(0, S.W_ACT)  # mass, anchors, timers, angles
+    np.testing.assert_allclose(b.section_states[:, phys], a.section_states[:, phys], rtol=0,
+                               atol=1e-8)  # fmt: skip
+    assert [tuple(c) for c in b.event_codes] == [tuple(c) for c in a.event_codes]
 
 
 def test_batch_shapes_and_values() -> None:

@@ -111,10 +111,11 @@ class BasinSpec:
     tol : float
         Convergence / periodicity tolerance (s, m, m/s), see the module docstring.
     rtol : float
-        Integrator tolerance (atol is the same number). The default 1e-6 keeps the
-        integration error (~1e-7 m over 10 strides) four orders below ``tol``; on 48 x 48
-        grids of case1 and case2 it changes the class of no more cells than rtol 1e-9 or
-        1e-11 do against each other (0-3 boundary cells in 2304; ``docs/performance.md``).
+        Integrator tolerance (atol is the same number). With the ledger integrals out of
+        the error control (``simulate_batch(ledger=False)``) the steps are set by
+        ``max_step`` at any rtol down to 1e-9, so 1e-9 costs what 1e-6 does. On 48 x 48
+        grids of case1 and case2, rtol 1e-6, 1e-9 and 1e-11 classify all but 0-3 boundary
+        cells of 2304 alike (``docs/performance.md``).
     max_step : float
         Largest integrator step (s); the guards are checked at its quarter points.
     """
@@ -127,7 +128,7 @@ class BasinSpec:
     limits: tuple[tuple[float, float], tuple[float, float]] | None = None
     engine: str = "fast"
     tol: float = 1e-3
-    rtol: float = 1e-6
+    rtol: float = 1e-9
     max_step: float = 0.02
 
     def __post_init__(self) -> None:
@@ -1141,7 +1142,7 @@ def add_basin_parser(sub, add_param_args) -> None:
     sp.add_argument("--block-size", type=int, default=None, help="cells per block")
     sp.add_argument("--engine", choices=list(ENGINES), default="fast")
     sp.add_argument("--tol", type=float, default=1e-3, help="convergence tolerance (s, m, m/s)")
-    sp.add_argument("--rtol", type=float, default=1e-6, help="integrator tolerance")
+    sp.add_argument("--rtol", type=float, default=1e-9, help="integrator tolerance")
     sp.add_argument("--max-step", type=float, default=0.02, help="largest integrator step (s)")
     sp.add_argument(
         "--out",

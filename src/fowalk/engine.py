@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from .equations import N_STATE, STANCE_FIELDS, SWING, TOE, Contact, S
+from .equations import N_PHYS, N_STATE, STANCE_FIELDS, SWING, TOE, Contact, S
 from .hybrid import Outcome, initial_contacts, standing_state
 from .params import N_PARAMS, P, WalkerParams
 
@@ -314,8 +314,9 @@ def _k_rms(a):
     return math.sqrt(s) / math.sqrt(a.shape[0])
 
 
-def _k_initial_step(t0, y0, f0, t_bound, max_step, rtol, atol, p, cl, cr, work):
-    """scipy.integrate._ivp.common.select_initial_step for DOP853 (order 7)."""
+def _k_initial_step(t0, y0, f0, t_bound, max_step, rtol, atol, p, cl, cr, work, n_err):
+    """scipy.integrate._ivp.common.select_initial_step for DOP853 (order 7); components
+    ``>= n_err`` have an infinite atol (left out of the norms, see :func:`_k_step`)."""
     n = y0.shape[0]
     interval = abs(t_bound - t0)
     if interval == 0.0:
@@ -325,7 +326,7 @@ def _k_initial_step(t0, y0, f0, t_bound, max_step, rtol, atol, p, cl, cr, work):
     y1 = work[2]
     f1 = work[3]
     for i in range(n):
-        sc[i] = atol + abs(y0[i]) * rtol
+        sc[i] = atol + abs(y0[i]) * rtol if i < n_err else np.inf
     for i in range(n):
         tmp[i] = y0[i] / sc[i]
     d0 = _k_rms(tmp)
@@ -350,12 +351,15 @@ def _k_initial_step(t0, y0, f0, t_bound, max_step, rtol, atol, p, cl, cr, work):
     return min(100 * h0, h1, interval, max_step)
 
 
-def _k_step(t, y, f, h_abs, t_bound, rtol, atol, max_step, p, cl, cr, K, y_new, tmp, acc):
+def _k_step(t, y, f, h_abs, t_bound, rtol, atol, max_step, p, cl, cr, K, y_new, tmp, acc,
+            n_err):  # fmt: skip
     """One accepted DOP853 step (scipy's RungeKutta._step_impl and DOP853 error norm).
 
     Returns ``(ok, t_new, h_abs_next)``; ``y_new`` and ``K`` (rows 0..12) are filled. The
     linear combinations run with the state index innermost (vectorised) and skip the zero
-    entries of the tableau; they equal scipy's ``np.dot`` forms up to rounding.
+    entries of the tableau; they equal scipy's ``np.dot`` forms up to rounding. Only the
+    components ``< n_err`` enter the error norm (scipy's norm with an infinite atol for the
+    others: their terms are zero, the normalisation stays ``N_STATE``).
     """
     n = y.shape[0]
     min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
@@ -402,7 +406,7 @@ def _k_step(t, y, f, h_abs, t_bound, rtol, atol, max_step, p, cl, cr, K, y_new, 
                 acc[1, i] += a3 * K[j, i]
         e5 = 0.0
         e3 = 0.0
-        for i in range(n):
+        for i in range(n_err):
             sc = atol + max(abs(y[i]), abs(y_new[i])) * rtol
             a5 = acc[0, i] / sc
             a3 = acc[1, i] / sc
@@ -587,12 +591,14 @@ def _k_grow2(a, n):
 
 
 def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, max_strides,
-           record, max_sections):  # fmt: skip
+           record, max_sections, n_err):  # fmt: skip
     """The event-driven simulation (simulate.simulate, mirrored).
 
     ``max_strides < 0``: no stride limit; ``max_sections > 0``: also stop once that many
     section states (the initial one plus one per left touchdown) are stored. ``record``:
-    store the uniform output samples and both sides of every event.
+    store the uniform output samples and both sides of every event. ``n_err``: the state
+    components under error control (``N_STATE``: all, as the reference engine;
+    ``N_PHYS``: the ledger quadratures left out).
     """
     n = N_STATE
     model = int(p[P.MODEL])
@@ -736,7 +742,8 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
             # ---- integrate one smooth segment [t, tb] ----------------------------
             _k_f(t, y, p, cl, cr, f)
             if first_step < 0.0:
-                h_abs = _k_initial_step(t, y, f, tb, max_step, rtol, atol, p, cl, cr, work)
+                h_abs = _k_initial_step(t, y, f, tb, max_step, rtol, atol, p, cl, cr, work,
+                                        n_err)  # fmt: skip
             else:
                 h_abs = min(first_step, tb - t)
             n_a = 0
@@ -752,7 +759,22 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
             seg_t = t
             while True:
                 ok, t_new, h_next = _k_step(
-                    seg_t, y, f, h_abs, tb, rtol, atol, max_step, p, cl, cr, K, y_new, tmp, work
+                    seg_t,
+                    y,
+                    f,
+                    h_abs,
+                    tb,
+                    rtol,
+                    atol,
+                    max_step,
+                    p,
+                    cl,
+                    cr,
+                    K,
+                    y_new,
+                    tmp,
+                    work,
+                    n_err,
                 )
                 n_steps += 1
                 if not ok:
@@ -1062,14 +1084,14 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
     )
 
 
-def _k_batch(pmat, bmat, y0s, c0, t0, t_end, rtol, atol, max_step, n_sec, out_t, out_y, out_c,
-             out_status, out_n, lo, hi):  # fmt: skip
+def _k_batch(pmat, bmat, y0s, c0, t0, t_end, rtol, atol, max_step, n_sec, n_err, out_t, out_y,
+             out_c, out_status, out_n, lo, hi):  # fmt: skip
     """``_k_run`` for rows ``lo..hi-1`` of ``y0s`` (sections only); compiled ``nogil``."""
     p_step = 0 if pmat.shape[0] == 1 else 1
     for b in range(lo, hi):
         ip = b * p_step
         res = _k_run(pmat[ip], bmat[ip], y0s[b], c0[b, 0], c0[b, 1], t0, t_end, rtol, atol,
-                     max_step, 1.0, -1, False, n_sec)  # fmt: skip
+                     max_step, 1.0, -1, False, n_sec, n_err)  # fmt: skip
         out_status[b] = res[0]
         st = res[17]
         sy = res[18]
@@ -1265,7 +1287,7 @@ def simulate_fast(
     t_end = float(t0) + float(duration)
     res = k._k_run(p, _breaks(p), y, cl, cr, float(t0), t_end, float(rtol), float(atol),
                    float(max_step), float(sample_dt), -1 if max_strides is None
-                   else int(max_strides), True, 0)  # fmt: skip
+                   else int(max_strides), True, 0, N_STATE)  # fmt: skip
     (st, reason, t, _, _, _, n_steps, _, info, s_t, s_y, s_c, e_t, e_i, e_yb, e_ya, e_v) = res[:17]
     status = OUTCOMES[st]
     events = []
@@ -1358,6 +1380,7 @@ def strides_fast(
     atol: float | None = None,
     max_step: float = 0.02,
     max_time: float | None = None,
+    ledger: bool = False,
 ) -> StridesResult:
     """Run until ``n_strides`` left touchdowns and return only the section states.
 
@@ -1384,6 +1407,14 @@ def strides_fast(
     max_time : float, optional
         Longest simulated time (s); default ``3 T (n_strides + 2)``. A run that reaches it
         has outcome ok and fewer sections.
+    ledger : bool
+        Keep the energy-ledger and impulse integrals (``W_*``, ``IMP_*``) under error
+        control, as :func:`simulate_fast` and the reference engine do. Default ``False``:
+        they are integrated but left out of the error norm. They do not feed back into the
+        dynamics, and controlling them sets the step: case2 takes 64 instead of 96 steps
+        per stride at rtol 1e-9, with the same mechanical state to 2e-10. Their values in
+        the returned states are then rough (about 1e-3 of a stride's work); use
+        :func:`simulate_fast` for the ledger.
 
     Returns
     -------
@@ -1407,7 +1438,7 @@ def strides_fast(
     k = _kernels()
     res = k._k_run(p, _breaks(p), y, cl, cr, float(t0), float(t0) + float(max_time),
                    float(rtol), float(atol), float(max_step), 1.0, -1, False,
-                   int(n_strides) + 1)  # fmt: skip
+                   int(n_strides) + 1, N_STATE if ledger else N_PHYS)  # fmt: skip
     sec_t, sec_y, sec_c = res[17], res[18], res[19]
     dt = np.diff(sec_t)
     dx = np.diff(sec_y[:, S.X])
@@ -1473,6 +1504,7 @@ def simulate_batch(
     atol: float | None = None,
     max_step: float = 0.02,
     max_time: float | None = None,
+    ledger: bool = False,
 ) -> BatchResult:
     """Simulate N initial conditions (and optionally N parameter sets) in parallel.
 
@@ -1502,6 +1534,9 @@ def simulate_batch(
         Largest step (s).
     max_time : float, optional
         Longest simulated time per run (s); default ``3 T (K + 2)`` with the largest T.
+    ledger : bool
+        Keep the ledger integrals under error control (see :func:`strides_fast`; default
+        ``False``: left out, and their values in ``section_states`` are rough).
 
     Returns
     -------
@@ -1568,8 +1603,8 @@ def simulate_batch(
     out_n = np.zeros(nb, dtype=np.int64)
     k = _kernels()
     args = (pmat, bmat, np.ascontiguousarray(y0s), c0, float(t0), float(t0) + float(max_time),
-            float(rtol), float(atol), float(max_step), K + 1, out_t, out_y, out_c, out_status,
-            out_n)  # fmt: skip
+            float(rtol), float(atol), float(max_step), K + 1, N_STATE if ledger else N_PHYS,
+            out_t, out_y, out_c, out_status, out_n)  # fmt: skip
     n_threads = (os.cpu_count() or 1) if n_jobs in (-1, None) else max(1, int(n_jobs))
     n_threads = min(n_threads, nb)
     if n_threads == 1:
