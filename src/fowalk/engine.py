@@ -557,6 +557,32 @@ def _k_brentq(code, leg, cl, cr, p, F, y_old, t_old, h, tmp, xa, xb, xtol, rtol)
     return xcur
 
 
+def _k_log_event(e_t, e_i, e_yb, e_ya, e_v, n_e, t, leg, code, cb_l, cb_r, ca_l, ca_r, yb, ya,
+                 gv, released):  # fmt: skip
+    """Append event ``n_e`` to the event log (grown as needed); returns the five arrays.
+
+    Row layout: ``e_i`` = (leg, guard code, contacts before, contacts after), ``e_v`` =
+    (guard value, released spring energy J), ``e_yb`` / ``e_ya`` the state before / after.
+    """
+    e_t = _k_grow1(e_t, n_e)
+    e_i = _k_grow2(e_i, n_e)
+    e_yb = _k_grow2(e_yb, n_e)
+    e_ya = _k_grow2(e_ya, n_e)
+    e_v = _k_grow2(e_v, n_e)
+    e_t[n_e] = t
+    e_i[n_e, 0] = leg
+    e_i[n_e, 1] = code
+    e_i[n_e, 2] = cb_l
+    e_i[n_e, 3] = cb_r
+    e_i[n_e, 4] = ca_l
+    e_i[n_e, 5] = ca_r
+    e_yb[n_e] = yb
+    e_ya[n_e] = ya
+    e_v[n_e, 0] = gv
+    e_v[n_e, 1] = released
+    return e_t, e_i, e_yb, e_ya, e_v
+
+
 def _k_reserve1(a, n):
     """``a`` with room for ``n`` rows (at least doubled when it grows)."""
     if n <= a.shape[0]:
@@ -614,6 +640,7 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
     f = np.empty(n)
     tmp = np.empty(n)
     yy = np.empty(n)
+    y_pre = np.empty(n)  # an event's state before its reset
     work = np.empty((4, n))
     tg = np.empty(5)
     yg = np.empty((5, n))
@@ -685,22 +712,25 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
         if abs(t - t_switch) <= 1e-9:
             v_minus = spring_energy(t, y, p_before, 0, cl) + spring_energy(t, y, p_before, 1, cr)
             v_plus = spring_energy(t, y, p, 0, cl) + spring_energy(t, y, p, 1, cr)
-            e_t = _k_grow1(e_t, n_e)
-            e_i = _k_grow2(e_i, n_e)
-            e_yb = _k_grow2(e_yb, n_e)
-            e_ya = _k_grow2(e_ya, n_e)
-            e_v = _k_grow2(e_v, n_e)
-            e_t[n_e] = t
-            e_i[n_e, 0] = -1
-            e_i[n_e, 1] = G_STARTUP_SWITCH
-            e_i[n_e, 2] = cl
-            e_i[n_e, 3] = cr
-            e_i[n_e, 4] = cl
-            e_i[n_e, 5] = cr
-            e_yb[n_e] = y
-            e_ya[n_e] = y
-            e_v[n_e, 0] = 0.0
-            e_v[n_e, 1] = v_minus - v_plus
+            e_t, e_i, e_yb, e_ya, e_v = _k_log_event(
+                e_t,
+                e_i,
+                e_yb,
+                e_ya,
+                e_v,
+                n_e,
+                t,
+                -1,
+                G_STARTUP_SWITCH,
+                cl,
+                cr,
+                cl,
+                cr,
+                y,
+                y,
+                0.0,
+                v_minus - v_plus,
+            )
             n_e += 1
             t_switch = np.inf
         ng = G_N[strict, cl, cr]
@@ -923,22 +953,25 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                     if pk[m] != 0:
                         status = ST_FELL if pk[m] == 1 else ST_NONPHYSICAL
                         reason = R_GUARD
-                        e_t = _k_grow1(e_t, n_e)
-                        e_i = _k_grow2(e_i, n_e)
-                        e_yb = _k_grow2(e_yb, n_e)
-                        e_ya = _k_grow2(e_ya, n_e)
-                        e_v = _k_grow2(e_v, n_e)
-                        e_t[n_e] = te
-                        e_i[n_e, 0] = pl[m]
-                        e_i[n_e, 1] = pc[m]
-                        e_i[n_e, 2] = cl
-                        e_i[n_e, 3] = cr
-                        e_i[n_e, 4] = cl
-                        e_i[n_e, 5] = cr
-                        e_yb[n_e] = yy
-                        e_ya[n_e] = yy
-                        e_v[n_e, 0] = pv[m]
-                        e_v[n_e, 1] = 0.0
+                        e_t, e_i, e_yb, e_ya, e_v = _k_log_event(
+                            e_t,
+                            e_i,
+                            e_yb,
+                            e_ya,
+                            e_v,
+                            n_e,
+                            te,
+                            pl[m],
+                            pc[m],
+                            cl,
+                            cr,
+                            cl,
+                            cr,
+                            yy,
+                            yy,
+                            pv[m],
+                            0.0,
+                        )
                         n_e += 1
                         ended = True
                         break
@@ -967,17 +1000,9 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                         v0, v1, v2 = reset_heel_off(te, yy, p, leg)
                     else:
                         v0, v1, v2 = reset_liftoff(te, yy, p, leg, c)
-                    e_t = _k_grow1(e_t, n_e)
-                    e_i = _k_grow2(e_i, n_e)
-                    e_yb = _k_grow2(e_yb, n_e)
-                    e_ya = _k_grow2(e_ya, n_e)
-                    e_v = _k_grow2(e_v, n_e)
-                    e_t[n_e] = te
-                    e_i[n_e, 0] = leg
-                    e_i[n_e, 1] = code
-                    e_i[n_e, 2] = cl
-                    e_i[n_e, 3] = cr
-                    e_yb[n_e] = yy
+                    cb_l, cb_r = cl, cr
+                    for i in range(n):
+                        y_pre[i] = yy[i]
                     base = S.L_ANCHOR + 3 * leg
                     yy[base] = v0
                     yy[base + 1] = v1
@@ -986,11 +1011,25 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                         cl = nxt
                     else:
                         cr = nxt
-                    e_i[n_e, 4] = cl
-                    e_i[n_e, 5] = cr
-                    e_ya[n_e] = yy
-                    e_v[n_e, 0] = pv[m]
-                    e_v[n_e, 1] = v_before - spring_energy(te, yy, p, leg, nxt)
+                    e_t, e_i, e_yb, e_ya, e_v = _k_log_event(
+                        e_t,
+                        e_i,
+                        e_yb,
+                        e_ya,
+                        e_v,
+                        n_e,
+                        te,
+                        leg,
+                        code,
+                        cb_l,
+                        cb_r,
+                        cl,
+                        cr,
+                        y_pre,
+                        yy,
+                        pv[m],
+                        v_before - spring_energy(te, yy, p, leg, nxt),
+                    )
                     n_e += 1
                     if code == G_TOUCHDOWN and leg == 0:
                         n_left_td += 1
@@ -1122,6 +1161,7 @@ _KERNEL_NAMES = (
     "_k_hermite",
     "_k_dense_row",
     "_k_reserve1",
+    "_k_log_event",
     "_k_reserve2",
     "_k_gdense",
     "_k_brentq",
