@@ -713,24 +713,9 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
             v_minus = spring_energy(t, y, p_before, 0, cl) + spring_energy(t, y, p_before, 1, cr)
             v_plus = spring_energy(t, y, p, 0, cl) + spring_energy(t, y, p, 1, cr)
             e_t, e_i, e_yb, e_ya, e_v = _k_log_event(
-                e_t,
-                e_i,
-                e_yb,
-                e_ya,
-                e_v,
-                n_e,
-                t,
-                -1,
-                G_STARTUP_SWITCH,
-                cl,
-                cr,
-                cl,
-                cr,
-                y,
-                y,
-                0.0,
-                v_minus - v_plus,
-            )
+                e_t, e_i, e_yb, e_ya, e_v, n_e, t, -1, G_STARTUP_SWITCH, cl, cr, cl, cr, y, y,
+                0.0, v_minus - v_plus
+            )  # fmt: skip
             n_e += 1
             t_switch = np.inf
         ng = G_N[strict, cl, cr]
@@ -954,24 +939,9 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                         status = ST_FELL if pk[m] == 1 else ST_NONPHYSICAL
                         reason = R_GUARD
                         e_t, e_i, e_yb, e_ya, e_v = _k_log_event(
-                            e_t,
-                            e_i,
-                            e_yb,
-                            e_ya,
-                            e_v,
-                            n_e,
-                            te,
-                            pl[m],
-                            pc[m],
-                            cl,
-                            cr,
-                            cl,
-                            cr,
-                            yy,
-                            yy,
-                            pv[m],
-                            0.0,
-                        )
+                            e_t, e_i, e_yb, e_ya, e_v, n_e, te, pl[m], pc[m], cl, cr, cl, cr, yy,
+                            yy, pv[m], 0.0
+                        )  # fmt: skip
                         n_e += 1
                         ended = True
                         break
@@ -1012,24 +982,9 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                     else:
                         cr = nxt
                     e_t, e_i, e_yb, e_ya, e_v = _k_log_event(
-                        e_t,
-                        e_i,
-                        e_yb,
-                        e_ya,
-                        e_v,
-                        n_e,
-                        te,
-                        leg,
-                        code,
-                        cb_l,
-                        cb_r,
-                        cl,
-                        cr,
-                        y_pre,
-                        yy,
-                        pv[m],
-                        v_before - spring_energy(te, yy, p, leg, nxt),
-                    )
+                        e_t, e_i, e_yb, e_ya, e_v, n_e, te, leg, code, cb_l, cb_r, cl, cr, y_pre,
+                        yy, pv[m], v_before - spring_energy(te, yy, p, leg, nxt)
+                    )  # fmt: skip
                     n_e += 1
                     if code == G_TOUCHDOWN and leg == 0:
                         n_left_td += 1
