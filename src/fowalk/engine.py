@@ -2,15 +2,19 @@
 
 The physics is not copied: the vector field, guards and resets are the functions of
 :mod:`fowalk.equations` compiled by ``backend.build("numba")``. This module adds only the
-numerics and the bookkeeping of :func:`fowalk.simulate.simulate`, mirrored step for step:
+numerics and the bookkeeping of :func:`fowalk.simulate.simulate_reference`, mirrored step
+for step:
 
 * the integrator is a numba port of scipy's ``DOP853`` (same Butcher tableau, read from
   ``scipy.integrate._ivp.dop853_coefficients``; same error norm, step-size controller,
   initial step and 7th-order dense output), so both engines take nearly the same steps;
 * integration stops at the same breakpoints (:func:`fowalk.simulate.next_breakpoint`,
   re-expressed in numba on the phase knots of :func:`fowalk.simulate._phase_breaks`);
-* guard crossings are looked for at the step end and three interior points of the dense
-  output and located with a port of scipy's ``brentq`` (``xtol = 1e-13`` s);
+* guard crossings are looked for at the step end and three interior points and located on
+  the dense output with a port of scipy's ``brentq`` (``xtol = 1e-13`` s); the interior
+  points are screened on the step's cubic Hermite interpolant first, and the dense output
+  (3 more field evaluations) is built only when a step has output samples or a guard looks
+  like crossing (see ``_k_run``);
 * the guard set of each contact pair (names, legs, kinds, ``chain`` flags) and the per-leg
   transition table are integer arrays generated at compile time from
   :func:`fowalk.hybrid.active_guards` and :data:`fowalk.hybrid.TRANSITIONS`;
@@ -19,13 +23,17 @@ numerics and the bookkeeping of :func:`fowalk.simulate.simulate`, mirrored step 
   armed at a breakpoint with the foot already below ground fires at once), the Zeno rule and
   the outcomes follow the reference exactly;
 * the guards of a step's check points are evaluated with one ``stance_leg`` call per
-  stance leg and point (:func:`_k_guard_vals`).
+  stance leg and point (:func:`_k_guard_vals`);
+* the section-only kernels (:func:`strides_fast`, :func:`simulate_batch`) leave the ledger
+  quadratures ``W_*``, ``IMP_*`` out of the error norm unless ``ledger=True`` (they do not
+  feed back into the dynamics, and controlling them set the step size).
 
 Parameters reach the compiled code only as the runtime vector ``WalkerParams.vector()``;
-nothing about a parameter set is compiled in, and there is no on-disk cache (so an edit of
-``equations.py`` can never be served stale). Compilation happens on the first call of
-:func:`simulate_fast`, :func:`strides_fast` or :func:`simulate_batch` (about 30-50 s, see
-``docs/performance.md``); ``import fowalk.engine`` itself does not import numba.
+nothing about a parameter set is compiled in. Compilation happens on the first call of
+:func:`simulate_fast`, :func:`strides_fast` or :func:`simulate_batch` (about 30-55 s, see
+``docs/performance.md``) and is cached on disk in a directory keyed by a hash of the whole
+package source (:func:`fowalk.backend.numba_cache_dir`), so an edit of ``equations.py``
+can never be served stale; ``import fowalk.engine`` itself does not import numba.
 
 Public API: :func:`simulate_fast` (same :class:`~fowalk.simulate.SimResult` as the reference
 engine, ``engine="fast"``), :func:`strides_fast` (Poincare-section states only) and
