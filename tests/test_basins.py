@@ -246,6 +246,26 @@ def test_resume_after_sigkill(gait, spec, serial, tmp_path):
     assert not journal.exists()  # merged into the file at the end
 
 
+def test_journal_is_folded_into_the_file(gait, spec, serial, tmp_path):
+    """A journal holding every cell (a sweep killed after its last block) is merged into the
+    NetCDF file by the next run, which computes nothing."""
+    from fowalk.storage import journal_key, write_block
+
+    p, orbit = gait
+    out = tmp_path / "f.nc"
+    basins.run_sweep(spec, p, orbit=orbit, out=out, backend="serial", max_blocks=0)
+    header = read_basin(out)
+    full = serial[1].dataset
+    names = [v for v in VARS if v != "done"]
+    for c in range(9):
+        block = {v: full[v].values.reshape(-1)[[c]] for v in names}
+        write_block(out, journal_key(header), c, {"cells": np.array([c]), **block})
+    res = basins.run_sweep(spec, p, out=out, backend="serial")
+    assert res.summary["computed_cells"] == 0 and res.summary["complete"]
+    assert not (tmp_path / ".f.nc.blocks").exists()
+    _same(read_basin(out), full)
+
+
 def test_foreign_or_corrupt_journal_block_is_an_error(gait, spec, serial, tmp_path):
     """A journal block made for other settings, or a damaged one, is refused."""
     import shutil

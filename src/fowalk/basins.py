@@ -864,7 +864,7 @@ def run_sweep(
             bar.update(len(cells))
     finally:
         bar.close()
-        if out is not None and computed:  # the journal's blocks into the file, then drop it
+        if out is not None:  # the journal's blocks (this run's and a killed one's) into the file
             write_basin(out, sweep.dataset())
             clear_journal(out)
     ds = sweep.dataset()
