@@ -20,25 +20,12 @@ import pytest
 from fowalk import basins
 from fowalk.cli import main
 from fowalk.equations import N_STATE, S
-from fowalk.orbits import find_orbit, initial_guess
-from fowalk.params import ParameterError, preset, with_overrides
+from fowalk.params import ParameterError, with_overrides
 from fowalk.section import strobe_section
 from fowalk.storage import BasinFileError, read_basin
 
-ON_GAIT = {"clock_phase0": 0.0, "startup_speed_mps": 1.2, "startup_hold_s": 0.0,
-           "startup_ramp_s": 0.0}  # fmt: skip
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 VARS = ("done", "outcome", "failure", "speed", "distance", "period", "strides_done")
-
-
-@pytest.fixture(scope="module")
-def gait():
-    p = with_overrides(preset("case2"), ON_GAIT)
-    sec = strobe_section(p)
-    z0 = initial_guess(p, sec, start="midstride", duration=15.0)
-    orbit = find_orbit(p, sec, z0, tol=1e-8, rtol=1e-9)
-    assert orbit.converged
-    return p, orbit
 
 
 @pytest.fixture(scope="module")
@@ -202,14 +189,14 @@ def test_loky_and_dask_match_serial(gait, spec, serial, tmp_path):
     _same(read_basin(tmp_path / "d.nc"), serial[1].dataset)
 
 
-def test_resume_after_sigkill(gait, spec, serial, tmp_path):
+def test_resume_after_sigkill(gait, spec, serial, tmp_path, on_gait_overrides):
     p, orbit = gait
     out = tmp_path / "killed.nc"
     # the header (orbit, parameters, empty done mask) comes from this process; the
     # subprocess then runs the plain CLI command, resuming that file
     r0 = basins.run_sweep(spec, p, orbit=orbit, out=out, backend="serial", max_blocks=0)
     assert r0.summary["done_cells"] == 0
-    sets = [x for k, v in ON_GAIT.items() for x in ("--set", f"{k}={v!r}")]
+    sets = [x for k, v in on_gait_overrides.items() for x in ("--set", f"{k}={v!r}")]
     cmd = [sys.executable, "-m", "fowalk.cli", "basin", "--preset", "case2", *sets,
            "--fp", "on", "--axes", "vx,y", "--grid", "3", "--strides", "4",
            "--span", "0.1,0.06", "--engine", "reference", "--backend", "serial",

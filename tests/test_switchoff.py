@@ -6,25 +6,19 @@ import numpy as np
 import pytest
 
 from fowalk.equations import S
-from fowalk.orbits import find_orbit, frozen_placement, initial_guess
-from fowalk.params import ParameterError, preset, with_overrides
+from fowalk.orbits import frozen_placement
+from fowalk.params import ParameterError, with_overrides
 from fowalk.returnmap import crossing_index
 from fowalk.section import strobe_section
 from fowalk.simulate import simulate_reference
 from fowalk.switchoff import plot_switch_off, run_switch_off, steady_speed
 
-ON_GAIT = {"clock_phase0": 0.0, "startup_speed_mps": 1.2, "startup_hold_s": 0.0,
-           "startup_ramp_s": 0.0}  # fmt: skip
 BEFORE, AFTER = 2.5, 3.5  # s
 
 
 @pytest.fixture(scope="module")
-def experiment():
-    p = with_overrides(preset("case2"), ON_GAIT)
-    sec = strobe_section(p)
-    z0 = initial_guess(p, sec, start="midstride", duration=15.0)
-    orbit = find_orbit(p, sec, z0, tol=1e-8, rtol=1e-9)
-    assert orbit.converged
+def experiment(gait):
+    p, orbit = gait
     rep, series = run_switch_off(p, orbit=orbit, before_s=BEFORE, after_s=AFTER, label="case2")
     return p, orbit, rep, series
 

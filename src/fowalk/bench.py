@@ -273,19 +273,14 @@ def bench_routes(name: str = "case2", rtol: float = 1e-9, *, repeats: int = 3) -
 
     routes = ["cvodes", "erk"] + (["erk_jit"] if shutil.which("cc") or shutil.which("gcc") else [])
     for route in routes:
-        prob = ShootingProblem(orbit, rtol=rtol, plugin="cvodes" if route == "cvodes" else "erk")
+        prob = ShootingProblem(orbit, rtol=rtol, plugin="cvodes" if route == "cvodes" else "erk",
+                               jit=route == "erk_jit")  # fmt: skip
         starts, t, h = prob._starts(prob.w_reference)
         xs = [ca.DM(x) for x in starts]
+        tc = time.perf_counter()
+        for seg in prob.segments:  # built (and, for erk_jit, compiled) before the timing
+            prob.integrator(seg.contacts)
         if route == "erk_jit":
-            tc = time.perf_counter()
-            for key in {tuple(int(c) for c in seg.contacts) for seg in prob.segments}:
-                F = prob.integrator(key)
-                x0, pp = ca.MX.sym("x0", F.size1_in(0)), ca.MX.sym("p", 2)
-                G = ca.Function(
-                    "G", [x0, pp], [F(x0=x0, p=pp)["xf"]],
-                    {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}},
-                )  # fmt: skip
-                prob._integrators[key] = lambda x0, p, G=G: {"xf": G(x0, p)}
             out["erk_jit_compile_s"] = time.perf_counter() - tc
         wall, ends = timed(
             lambda prob=prob, xs=xs, t=t, h=h: [

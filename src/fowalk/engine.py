@@ -359,6 +359,21 @@ def _k_initial_step(t0, y0, f0, t_bound, max_step, rtol, atol, p, cl, cr, work, 
     return min(100 * h0, h1, interval, max_step)
 
 
+def _k_stages(t, y, h, p, cl, cr, K, tmp, s0, s1):
+    """Runge-Kutta stages ``s0 .. s1 - 1`` of a DOP853 step of size ``h`` from ``(t, y)``
+    into the rows of ``K`` (rows below ``s0`` already filled); skips the tableau's zeros."""
+    n = y.shape[0]
+    for s in range(s0, s1):
+        for i in range(n):
+            tmp[i] = y[i]
+        for j in range(s):
+            a = DA[s, j] * h
+            if a != 0.0:
+                for i in range(n):
+                    tmp[i] += a * K[j, i]
+        _k_f_row(t + DC[s] * h, tmp, p, cl, cr, K, s)
+
+
 def _k_step(t, y, f, h_abs, t_bound, rtol, atol, max_step, p, cl, cr, K, y_new, tmp, acc,
             n_err):  # fmt: skip
     """One accepted DOP853 step (scipy's RungeKutta._step_impl and DOP853 error norm).
@@ -386,15 +401,7 @@ def _k_step(t, y, f, h_abs, t_bound, rtol, atol, max_step, p, cl, cr, K, y_new, 
         h_abs = abs(h)
         for i in range(n):
             K[0, i] = f[i]
-        for s in range(1, 12):
-            for i in range(n):
-                tmp[i] = y[i]
-            for j in range(s):
-                a = DA[s, j] * h
-                if a != 0.0:
-                    for i in range(n):
-                        tmp[i] += a * K[j, i]
-            _k_f_row(t + DC[s] * h, tmp, p, cl, cr, K, s)
+        _k_stages(t, y, h, p, cl, cr, K, tmp, 1, 12)
         for i in range(n):
             y_new[i] = y[i]
         for j in range(12):
@@ -439,15 +446,7 @@ def _k_step(t, y, f, h_abs, t_bound, rtol, atol, max_step, p, cl, cr, K, y_new, 
 def _k_dense_prep(t_old, y_old, y, h, p, cl, cr, K, F, tmp):
     """DOP853 dense output coefficients ``F`` (7 rows) of the last step (3 extra stages)."""
     n = y.shape[0]
-    for s in range(13, 16):
-        for i in range(n):
-            tmp[i] = y_old[i]
-        for j in range(s):
-            a = DA[s, j] * h
-            if a != 0.0:
-                for i in range(n):
-                    tmp[i] += a * K[j, i]
-        _k_f_row(t_old + DC[s] * h, tmp, p, cl, cr, K, s)
+    _k_stages(t_old, y_old, h, p, cl, cr, K, tmp, 13, 16)
     for i in range(n):
         dy = y[i] - y_old[i]
         F[0, i] = dy
@@ -464,21 +463,13 @@ def _k_dense_prep(t_old, y_old, y, h, p, cl, cr, K, F, tmp):
 
 
 def _k_dense(F, y_old, t_old, h, t, out):
-    """Evaluate the dense output at ``t`` (scipy's Dop853DenseOutput)."""
-    x = (t - t_old) / h
-    n = y_old.shape[0]
-    for i in range(n):
-        out[i] = 0.0
-    for k in range(6, -1, -1):
-        w = x if (6 - k) % 2 == 0 else 1.0 - x
-        for i in range(n):
-            out[i] = (out[i] + F[k, i]) * w
-    for i in range(n):
-        out[i] += y_old[i]
+    """Evaluate the dense output at ``t`` into the 1-D array ``out``."""
+    _k_dense_row(F, y_old, t_old, h, t, out.reshape(1, out.shape[0]), 0)
 
 
 def _k_dense_row(F, y_old, t_old, h, t, out, row):
-    """:func:`_k_dense` into row ``row`` of ``out`` (no array view is made)."""
+    """Evaluate the dense output at ``t`` (scipy's Dop853DenseOutput) into row ``row`` of
+    ``out``, without making an array view of the row (output samples are written here)."""
     x = (t - t_old) / h
     for i in range(N_STATE):
         out[row, i] = 0.0
@@ -572,11 +563,11 @@ def _k_log_event(e_t, e_i, e_yb, e_ya, e_v, n_e, t, leg, code, cb_l, cb_r, ca_l,
     Row layout: ``e_i`` = (leg, guard code, contacts before, contacts after), ``e_v`` =
     (guard value, released spring energy J), ``e_yb`` / ``e_ya`` the state before / after.
     """
-    e_t = _k_grow1(e_t, n_e)
-    e_i = _k_grow2(e_i, n_e)
-    e_yb = _k_grow2(e_yb, n_e)
-    e_ya = _k_grow2(e_ya, n_e)
-    e_v = _k_grow2(e_v, n_e)
+    e_t = _k_reserve1(e_t, n_e + 1)
+    e_i = _k_reserve2(e_i, n_e + 1)
+    e_yb = _k_reserve2(e_yb, n_e + 1)
+    e_ya = _k_reserve2(e_ya, n_e + 1)
+    e_v = _k_reserve2(e_v, n_e + 1)
     e_t[n_e] = t
     e_i[n_e, 0] = leg
     e_i[n_e, 1] = code
@@ -604,22 +595,6 @@ def _k_reserve2(a, n):
     if n <= a.shape[0]:
         return a
     b = np.empty((max(2 * a.shape[0] + 16, n), a.shape[1]), a.dtype)
-    b[: a.shape[0]] = a
-    return b
-
-
-def _k_grow1(a, n):
-    if n < a.shape[0]:
-        return a
-    b = np.empty(2 * a.shape[0] + 16, a.dtype)
-    b[: a.shape[0]] = a
-    return b
-
-
-def _k_grow2(a, n):
-    if n < a.shape[0]:
-        return a
-    b = np.empty((2 * a.shape[0] + 16, a.shape[1]), a.dtype)
     b[: a.shape[0]] = a
     return b
 
@@ -956,9 +931,9 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                 if ended:
                     break
                 if record:
-                    s_t = _k_grow1(s_t, n_s)
-                    s_y = _k_grow2(s_y, n_s)
-                    s_c = _k_grow2(s_c, n_s)
+                    s_t = _k_reserve1(s_t, n_s + 1)
+                    s_y = _k_reserve2(s_y, n_s + 1)
+                    s_c = _k_reserve2(s_c, n_s + 1)
                     s_t[n_s] = te
                     s_y[n_s] = yy
                     s_c[n_s, 0] = cl
@@ -997,18 +972,18 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                     if code == G_TOUCHDOWN and leg == 0:
                         n_left_td += 1
                         if max_sections <= 0 or n_sec < max_sections:
-                            sec_t = _k_grow1(sec_t, n_sec)
-                            sec_y = _k_grow2(sec_y, n_sec)
-                            sec_c = _k_grow2(sec_c, n_sec)
+                            sec_t = _k_reserve1(sec_t, n_sec + 1)
+                            sec_y = _k_reserve2(sec_y, n_sec + 1)
+                            sec_c = _k_reserve2(sec_c, n_sec + 1)
                             sec_t[n_sec] = te
                             sec_y[n_sec] = yy
                             sec_c[n_sec, 0] = cl
                             sec_c[n_sec, 1] = cr
                             n_sec += 1
                 if record:
-                    s_t = _k_grow1(s_t, n_s)
-                    s_y = _k_grow2(s_y, n_s)
-                    s_c = _k_grow2(s_c, n_s)
+                    s_t = _k_reserve1(s_t, n_s + 1)
+                    s_y = _k_reserve2(s_y, n_s + 1)
+                    s_c = _k_reserve2(s_c, n_s + 1)
                     s_t[n_s] = te
                     s_y[n_s] = yy
                     s_c[n_s, 0] = cl
@@ -1054,9 +1029,9 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
     if finished_loop:
         t = t_end
     if status == ST_OK and record:
-        s_t = _k_grow1(s_t, n_s)
-        s_y = _k_grow2(s_y, n_s)
-        s_c = _k_grow2(s_c, n_s)
+        s_t = _k_reserve1(s_t, n_s + 1)
+        s_y = _k_reserve2(s_y, n_s + 1)
+        s_c = _k_reserve2(s_c, n_s + 1)
         s_t[n_s] = t
         s_y[n_s] = y
         s_c[n_s, 0] = cl
@@ -1118,6 +1093,7 @@ _KERNEL_NAMES = (
     "_k_next_break",
     "_k_rms",
     "_k_initial_step",
+    "_k_stages",
     "_k_step",
     "_k_dense_prep",
     "_k_dense",
@@ -1128,8 +1104,6 @@ _KERNEL_NAMES = (
     "_k_reserve2",
     "_k_gdense",
     "_k_brentq",
-    "_k_grow1",
-    "_k_grow2",
     "_k_run",
     "_k_batch",
 )

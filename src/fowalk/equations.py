@@ -160,57 +160,59 @@ def profile3(s, s1, s2, v0, v1, v2):
 
 
 def startup_blend(t, p):
-    """Weight (1) of the start-up gain schedule and its rate (1/s).
+    """Weight (1) of the start-up gain schedule.
 
     With ``WalkerParams.startup_profiles = "case2"`` the stance profiles and the placement
     gain ``k_v`` are Table 1 Case 2's (the start-up that walks from standing) until the
     desired-speed ramp ends, then the preset's own: ``w = 1`` before, 0 after; otherwise
     ``w = 0``. The switch time is a breakpoint of the integration, and the simulator books
-    the jump of the stored spring energy there in the energy ledger.
+    the jump of the stored spring energy there in the energy ledger; between breakpoints
+    ``w`` is constant.
     """
     on = where(p[P.STARTUP_C2] > 0.5, 1.0, 0.0)
-    w = on * where(t < p[P.V_HOLD] + p[P.V_RAMP], 1.0, 0.0)
-    return w, 0.0 * w
+    return on * where(t < p[P.V_HOLD] + p[P.V_RAMP], 1.0, 0.0)
+
+
+def blend(w, own, case2):
+    """A gain under the start-up schedule: ``own + w (case2 - own)``."""
+    return own + w * (case2 - own)
 
 
 def leg_stiffness(t, p, leg):
     """Leg stiffness ``k`` (N/m), its time rate (N/m/s) and damping ``b = 2 zeta sqrt(k m)``.
 
-    ``k = k_own(s) + w (k_case2(s) - k_own(s))`` with the start-up weight ``w``; the profile
-    is linear in its knot values, so ``dk/dt = (dk_own/ds + w dk_diff/ds) / T + k_diff dw/dt``.
+    The stance profiles of ``k`` and ``zeta`` interpolate knot values blended by the
+    start-up weight ``w`` (:func:`blend`). ``w`` is constant between breakpoints, so
+    ``dk/dt = (dk/ds) / T``.
     """
     s = stance_phase(t, p, leg)
-    w, dw = startup_blend(t, p)
+    w = startup_blend(t, p)
     s1, s2 = p[P.PH_SS], p[P.PH_PO]
-    ko, dko = profile3(s, s1, s2, p[P.K_TD], p[P.K_SS], p[P.K_PO])
-    kd, dkd = profile3(
+    k, dk = profile3(
         s,
         s1,
         s2,
-        p[P.C2_K_TD] - p[P.K_TD],
-        p[P.C2_K_SS] - p[P.K_SS],
-        p[P.C2_K_PO] - p[P.K_PO],
+        blend(w, p[P.K_TD], p[P.C2_K_TD]),
+        blend(w, p[P.K_SS], p[P.C2_K_SS]),
+        blend(w, p[P.K_PO], p[P.C2_K_PO]),
     )
-    zo, _ = profile3(s, s1, s2, p[P.Z_TD], p[P.Z_SS], p[P.Z_PO])
-    zd, _ = profile3(
+    z, _ = profile3(
         s,
         s1,
         s2,
-        p[P.C2_Z_TD] - p[P.Z_TD],
-        p[P.C2_Z_SS] - p[P.Z_SS],
-        p[P.C2_Z_PO] - p[P.Z_PO],
+        blend(w, p[P.Z_TD], p[P.C2_Z_TD]),
+        blend(w, p[P.Z_SS], p[P.C2_Z_SS]),
+        blend(w, p[P.Z_PO], p[P.C2_Z_PO]),
     )
-    k = ko + w * kd
-    z = zo + w * zd
-    return k, (dko + w * dkd) / p[P.T] + kd * dw, 2.0 * z * sqrt(k * p[P.M])
+    return k, dk / p[P.T], 2.0 * z * sqrt(k * p[P.M])
 
 
 def ankle_stiffness(t, p, leg):
     """Foot-flat ankle stiffness (N m/rad): TD value, rising to SS by ``PH_SS``, then held."""
     s = stance_phase(t, p, leg)
-    w, _ = startup_blend(t, p)
-    ka_td = p[P.KA_TD] + w * (p[P.C2_KA_TD] - p[P.KA_TD])
-    ka_ss = p[P.KA_SS] + w * (p[P.C2_KA_SS] - p[P.KA_SS])
+    w = startup_blend(t, p)
+    ka_td = blend(w, p[P.KA_TD], p[P.C2_KA_TD])
+    ka_ss = blend(w, p[P.KA_SS], p[P.C2_KA_SS])
     ka, _ = profile3(s, p[P.PH_SS], p[P.PH_PO], ka_td, ka_ss, ka_ss)
     return ka
 
@@ -236,8 +238,7 @@ def desired_speed(t, p):
 def placement_target(t, y, p):
     """Swing-heel target ahead of the mass, ``dX = kv v + ke (v - vd) + c`` (m), or frozen."""
     v = y[S.VX]
-    w, _ = startup_blend(t, p)
-    kv = p[P.FP_KV] + w * (p[P.C2_FP_KV] - p[P.FP_KV])
+    kv = blend(startup_blend(t, p), p[P.FP_KV], p[P.C2_FP_KV])
     law = kv * v + p[P.FP_KE] * (v - desired_speed(t, p)) + p[P.FP_C]
     return where(p[P.FP_ON] > 0.5, law, p[P.FP_FROZEN])
 

@@ -113,6 +113,9 @@ class ShootingProblem:
         CasADi integrator of the flows: CVODES (Adams, with error control on the forward
         sensitivities; the default) or CasADi's explicit adaptive Runge-Kutta 5(4)
         (``erk``, used by :func:`fowalk.bench.bench_routes`).
+    jit : bool
+        Compile each flow to C with the system compiler (CasADi ``jit``, ``-O2``) when it is
+        first built; for numeric evaluation (:func:`fowalk.bench.bench_routes`).
     """
 
     def __init__(
@@ -122,10 +125,12 @@ class ShootingProblem:
         *,
         rtol: float = 1e-12,
         plugin: str = "cvodes",
+        jit: bool = False,
     ) -> None:
         if plugin not in ("cvodes", "erk"):
             raise ValueError(f"plugin = {plugin!r} is not valid; valid values: cvodes, erk")
         self.plugin = plugin
+        self.jit = jit
         # After the start-up ramp the map is the same at every crossing; without the ramp
         # (on_gait) the first crossing already is that map, and absolute times stay near
         # 1 s instead of ~40 s, which keeps the event residuals resolvable to 1e-13.
@@ -227,9 +232,13 @@ class ShootingProblem:
             opts = {"abstol": self.rtol, "reltol": self.rtol, "max_num_steps": 200000}
             if self.plugin == "cvodes":
                 opts.update(linear_multistep_method="adams", fsens_err_con=True)
-            self._integrators[key] = ca.integrator(
-                f"F_{key[0]}{key[1]}", self.plugin, dae, 0.0, 1.0, opts
-            )
+            F = ca.integrator(f"F_{key[0]}{key[1]}", self.plugin, dae, 0.0, 1.0, opts)
+            if self.jit:
+                x0, pp = ca.MX.sym("x0", N_PHYS), ca.MX.sym("p", 2)
+                jit = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}}
+                F = ca.Function(f"G_{key[0]}{key[1]}", [x0, pp], [F(x0=x0, p=pp)["xf"]],
+                                ["x0", "p"], ["xf"], jit)  # fmt: skip
+            self._integrators[key] = F
         return self._integrators[key]
 
     def flow(self, k: int, x, t_k, h_k):
