@@ -204,7 +204,12 @@ def build(name: str) -> types.SimpleNamespace:
     with numba_caching() as cached:
         # error_model="numpy": no zero-division checks in the compiled physics (a division
         # by zero gives inf/nan instead of raising ZeroDivisionError); no bounds checks.
-        jit = numba.njit(cache=cached, error_model="numpy", boundscheck=False)
+        # _nrt=False: no reference counting. The equations take arrays and return floats
+        # (the rule of equations.py, which this enforces at compile time), so the NRT
+        # would only add an atomic incref/decref pair per array argument and call: about
+        # a third of a double-support field evaluation, and contended between threads
+        # that share the parameter array (docs/performance.md, "Reference counting").
+        jit = numba.njit(cache=cached, error_model="numpy", boundscheck=False, _nrt=False)
         # The building blocks are inlined (numba IR level) into the model interface
         # functions that call them; the interface (_NUMBA_CALLS) stays one compiled
         # function each, so callers compile fast.

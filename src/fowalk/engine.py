@@ -494,6 +494,22 @@ def _k_hermite(y_old, K, y_new, h, out):
             out[k, i] = h00 * y_old[i] + h10 * K[0, i] + h01 * y_new[i] + h11 * K[12, i]
 
 
+def _k_dense_checks(t_old, y_old, y_new, h, p, cl, cr, K, F, tmp, tg, yg):
+    """Build the step's dense output ``F`` and evaluate it at the interior check points
+    ``tg[1:4]`` into ``yg[1:4]``. (The row views are made here, in a kernel without
+    reference counting, rather than in ``_k_run``.)"""
+    _k_dense_prep(t_old, y_old, y_new, h, p, cl, cr, K, F, tmp)
+    for k in range(1, 4):
+        _k_dense(F, y_old, t_old, h, tg[k], yg[k])
+
+
+def _k_check_vals(tg, yg, p, cl, cr, n_a, a_code, a_leg, gk, k0, k1):
+    """Guard values at the check points ``k0 .. k1 - 1`` (``tg[k]``, ``yg[k]``) into
+    ``gk[k]``."""
+    for k in range(k0, k1):
+        _k_guard_vals(tg[k], yg[k], p, cl, cr, n_a, a_code, a_leg, gk[k])
+
+
 def _k_gdense(code, leg, cl, cr, t, p, F, y_old, t_old, h, tmp):
     _k_dense(F, y_old, t_old, h, t, tmp)
     return _k_guard(code, leg, cl, cr, t, tmp, p)
@@ -811,13 +827,10 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                 # whose ends are within the screen's error of its bottom.
                 dense_ok = record and next_sample <= t_new
                 if dense_ok:
-                    _k_dense_prep(t_old, y_old, y_new, h, p, cl, cr, K, F, tmp)
-                    for k in range(1, 4):
-                        _k_dense(F, y_old, t_old, h, tg[k], yg[k])
+                    _k_dense_checks(t_old, y_old, y_new, h, p, cl, cr, K, F, tmp, tg, yg)
                 else:
                     _k_hermite(y_old, K, y_new, h, yg)
-                for k in range(1, 5):
-                    _k_guard_vals(tg[k], yg[k], p, cl, cr, n_a, a_code, a_leg, gk[k])
+                _k_check_vals(tg, yg, p, cl, cr, n_a, a_code, a_leg, gk, 1, 5)
                 if not dense_ok:
                     suspect = False
                     for j in range(n_a):
@@ -830,10 +843,8 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                             ga = gb
                     if suspect:
                         dense_ok = True
-                        _k_dense_prep(t_old, y_old, y_new, h, p, cl, cr, K, F, tmp)
-                        for k in range(1, 4):
-                            _k_dense(F, y_old, t_old, h, tg[k], yg[k])
-                            _k_guard_vals(tg[k], yg[k], p, cl, cr, n_a, a_code, a_leg, gk[k])
+                        _k_dense_checks(t_old, y_old, y_new, h, p, cl, cr, K, F, tmp, tg, yg)
+                        _k_check_vals(tg, yg, p, cl, cr, n_a, a_code, a_leg, gk, 1, 4)
                 n_f = 0
                 for j in range(n_a):
                     ga = g_prev[j]
@@ -1102,11 +1113,15 @@ _KERNEL_NAMES = (
     "_k_reserve1",
     "_k_log_event",
     "_k_reserve2",
+    "_k_dense_checks",
+    "_k_check_vals",
     "_k_gdense",
     "_k_brentq",
     "_k_run",
     "_k_batch",
 )
+#: The kernels that allocate arrays (the rest are compiled without the NRT).
+_NRT_KERNELS = frozenset(("_k_reserve1", "_k_reserve2", "_k_log_event", "_k_run", "_k_batch"))
 _EQ_NAMES = (
     "rhs",
     "stance_leg",
@@ -1152,8 +1167,11 @@ def _kernels(backend_name: str = "numba") -> types.SimpleNamespace:
                 import numba
 
                 # error_model="numpy": a division by zero gives inf/nan as in scipy's C
-                # brentq (the physics keeps backend's Python semantics, like the reference)
-                g = numba.njit(error_model="numpy", nogil=True, cache=cached)(g)
+                # brentq (the physics keeps backend's Python semantics, like the reference).
+                # Kernels that allocate nothing run without reference counting (see
+                # backend.build): an atomic incref/decref per array argument and call.
+                g = numba.njit(error_model="numpy", nogil=True, cache=cached,
+                               _nrt=name in _NRT_KERNELS)(g)  # fmt: skip
             glb[name] = g
             out[name] = g
     return types.SimpleNamespace(**out)
