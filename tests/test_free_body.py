@@ -256,3 +256,27 @@ def test_power_identity(contact):
         ) == pytest.approx(dtha, abs=1e-7)  # rad/s
         assert r[IDX["P_ankle"]] == pytest.approx(r[IDX["tau"]] * dtha, abs=1e-7 * scale)  # W
     assert worst < 1e-8, worst  # relative to |F| |v| + |tau dtheta_a| (W)
+
+
+@pytest.mark.parametrize("contact", [FLAT, TOE, STANCE])
+def test_leg_angle_all_quadrants(contact):
+    """The leg angle of ``stance_leg`` (one asin and a branch, for speed) equals the
+    textbook ``atan2(ankle_x - x, y - ankle_y)`` with the mass anywhere around the ankle,
+    also below it, in the python and numba builds."""
+    p = preset("point-foot") if contact == STANCE else PARAMS["case2"]
+    pv = p.vector()
+    nb = build("numba")
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        y = np.zeros(len(S))
+        y[slot(0, 0)] = 0.3
+        y[slot(0, 1)] = rng.uniform(0.0, 0.2)  # time in push-off sets the foot angle (TOE)
+        ang = rng.uniform(-math.pi, math.pi)
+        ax, ay = NS.ankle_point(0.1, y, pv, 0, contact)[:2]
+        y[S.X] = ax - 0.9 * math.sin(ang)  # u = (-sin th, cos th) from ankle to mass
+        y[S.Y] = ay + 0.9 * math.cos(ang)
+        want = math.atan2(ax - y[S.X], y[S.Y] - ay)
+        for ns in (NS, nb):
+            got = ns.stance_leg(0.1, y, pv, 0, int(contact))[IDX["theta"]]
+            d = abs(got - want)
+            assert min(d, 2 * math.pi - d) < 1e-12, (ang, got, want)  # rad

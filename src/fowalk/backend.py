@@ -180,7 +180,9 @@ def build(name: str) -> types.SimpleNamespace:
     """The functions of :mod:`fowalk.equations` bound to backend ``name``.
 
     Returns a namespace with every public function and constant of the module
-    (``ns.rhs``, ``ns.stance_leg``, ``ns.S``, ...). Cached per backend.
+    (``ns.rhs``, ``ns.stance_leg``, ``ns.S``, ...). Cached per backend. The numba build
+    also has ``ns.inline``: the interface functions as ``inline="always"`` twins, for
+    compiled callers on hot paths.
     """
     ops = _ops(name)
     src = vars(equations)
@@ -218,4 +220,20 @@ def build(name: str) -> types.SimpleNamespace:
             g = types.FunctionType(f.__code__, glb, k, f.__defaults__, f.__closure__)
             g.__doc__ = f.__doc__
             glb[k] = jit(g) if k in _NUMBA_CALLS else inline(g)
+        # Inlined twins of the interface functions (ns.inline.<name>) for the hot paths:
+        # a caller that inlines stance_leg lets LLVM drop the fields it does not read
+        # (the leg angle's atan2 where only forces are needed, the centre of pressure,
+        # ...; the math functions are pure). The vector field, evaluated 12 times a
+        # step, is compiled that way.
+        twins: dict[str, Any] = dict(glb)
+        for k in _NUMBA_CALLS:
+            f = funcs[k]
+            g = types.FunctionType(f.__code__, twins, k, f.__defaults__, f.__closure__)
+            g.__doc__ = f.__doc__
+            twins[k] = inline(g)
+        f = funcs["rhs"]
+        g = types.FunctionType(f.__code__, twins, "rhs", f.__defaults__, f.__closure__)
+        g.__doc__ = f.__doc__
+        glb["rhs"] = jit(g)
+        glb["inline"] = types.SimpleNamespace(**{k: twins[k] for k in _NUMBA_CALLS})
     return types.SimpleNamespace(**glb)

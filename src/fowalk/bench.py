@@ -84,6 +84,7 @@ def bench_engine(
     strides: int = 10,
     *,
     repeats: int = 5,
+    slow_repeats: int = 3,
     n_jobs: int = -1,
     seed: int = 0,
     max_step: float = 0.02,
@@ -102,7 +103,12 @@ def bench_engine(
     strides : int
         Strides per run (``max_strides`` of the single runs, ``n_strides`` of the batch).
     repeats : int
-        The fast single run is timed this many times (the minimum is reported).
+        The fast single runs are timed this many times.
+    slow_repeats : int
+        The reference run and each batch run are timed this many times. Every time
+        reported is the minimum over its repeats (the estimator of :mod:`timeit`: on a
+        shared machine the noise only ever adds time), and the ratios are ratios of
+        minima; the individual repeats are reported too (``*_runs``).
     n_jobs : int
         Threads of the batch run (-1: all cores).
     seed : int
@@ -119,8 +125,9 @@ def bench_engine(
         ``sections_s_per_stride`` (``strides_fast``), ``ratio`` (reference / engine),
         ``ratio_sections``, ``batch_strides_per_s`` (``n_jobs`` threads),
         ``batch_1thread_strides_per_s`` and ``batch_speedup`` (the same batch on one thread),
-        ``batch_n``, ``batch_outcomes`` (counts
-        by outcome), ``max_state_diff`` (largest |difference| of X, Y, VX, VY over all
+        ``reference_s_runs``, ``batch_strides_per_s_runs``,
+        ``batch_1thread_strides_per_s_runs`` (every repeat), ``batch_n``, ``batch_outcomes``
+        (counts by outcome), ``max_state_diff`` (largest |difference| of X, Y, VX, VY over all
         event states and the final state; m and m/s), ``max_event_time_diff`` (s),
         ``same_events``, ``reference_steps``, ``engine_steps`` (integrator steps of the
         single runs) and the steps per stride, ``compile_s`` (first-compile cost in this
@@ -144,9 +151,12 @@ def bench_engine(
     engine.compile_engine()
     compile_s = 0.0 if compiled else time.perf_counter() - t
 
-    t = time.perf_counter()
-    ref = simulate_reference(p, y0, c0, **kw)
-    ref_wall = time.perf_counter() - t
+    ref_runs = []
+    for _ in range(slow_repeats):
+        t = time.perf_counter()
+        ref = simulate_reference(p, y0, c0, **kw)
+        ref_runs.append(time.perf_counter() - t)
+    ref_wall = min(ref_runs)
     n_ref = (ref.t[-1] - t0) / T
 
     fast_wall = math.inf
@@ -181,16 +191,22 @@ def bench_engine(
     ys[:, S.Y] += rng.normal(0.0, 0.002, n_batch)
     c_sec = tuple(int(c) for c in sec.section_contacts[1])
     t_sec = float(sec.section_times[1])
-    t = time.perf_counter()
-    batch = engine.simulate_batch(p, ys, c_sec, t0=t_sec, n_strides=strides, n_jobs=n_jobs,
-                                  rtol=rtol, max_step=max_step)  # fmt: skip
-    batch_wall = time.perf_counter() - t
+
+    def timed_batch(jobs: int) -> tuple[list[float], Any]:
+        runs = []
+        for _ in range(slow_repeats):
+            t = time.perf_counter()
+            res = engine.simulate_batch(p, ys, c_sec, t0=t_sec, n_strides=strides, n_jobs=jobs,
+                                        rtol=rtol, max_step=max_step)  # fmt: skip
+            runs.append(time.perf_counter() - t)
+        return runs, res
+
+    batch_runs, batch = timed_batch(n_jobs)
+    batch_wall = min(batch_runs)
     done = np.nansum(batch.stride_times) / T  # strides actually simulated (falls end early)
     # the same batch on one thread: the parallel speed-up actually obtained
-    t = time.perf_counter()
-    engine.simulate_batch(p, ys, c_sec, t0=t_sec, n_strides=strides, n_jobs=1, rtol=rtol,
-                          max_step=max_step)  # fmt: skip
-    batch1_wall = time.perf_counter() - t
+    batch1_runs, _ = timed_batch(1)
+    batch1_wall = min(batch1_runs)
 
     out: dict[str, Any] = {
         "preset": preset,
@@ -207,6 +223,9 @@ def bench_engine(
         "batch_strides_per_s": done / batch_wall,
         "batch_1thread_strides_per_s": done / batch1_wall,
         "batch_speedup": batch1_wall / batch_wall,
+        "reference_s_runs": ref_runs,
+        "batch_strides_per_s_runs": [done / w for w in batch_runs],
+        "batch_1thread_strides_per_s_runs": [done / w for w in batch1_runs],
         "batch_outcomes": {
             o.value: int((batch.outcomes == i).sum()) for i, o in enumerate(engine.OUTCOMES)
         },

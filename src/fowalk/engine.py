@@ -1155,6 +1155,9 @@ def _kernels(backend_name: str = "numba") -> types.SimpleNamespace:
     glb: dict[str, Any] = dict(globals())
     for name in _EQ_NAMES:
         glb[name] = getattr(ns, name)
+    if backend_name == "numba":
+        # the guard screen reads four fields of stance_leg: inlined, the rest is dropped
+        glb["stance_leg"] = ns.inline.stance_leg
     glb.update(_tables())
     glb.update(_dop853_tableau())
     out = {}
@@ -1285,22 +1288,15 @@ def simulate_fast(
                    else int(max_strides), True, 0, N_STATE)  # fmt: skip
     (st, reason, t, _, _, _, n_steps, _, info, s_t, s_y, s_c, e_t, e_i, e_yb, e_ya, e_v) = res[:17]
     status = OUTCOMES[st]
-    events = []
-    for i in range(e_t.shape[0]):
-        leg, code, b0, b1, a0, a1 = (int(v) for v in e_i[i])
-        events.append(
-            Event(
-                float(e_t[i]),
-                leg,
-                GUARD_NAMES[code],
-                (Contact(b0), Contact(b1)),
-                (Contact(a0), Contact(a1)),
-                e_yb[i].copy(),
-                e_ya[i].copy(),
-                float(e_v[i, 0]),
-                float(e_v[i, 1]),
-            )
+    # Python-side conversion in bulk (tolist, enum members by index, row views of the
+    # kernel's fresh arrays): per event it costs as much as the integration otherwise.
+    cs = tuple(Contact)
+    events = [
+        Event(te, leg, GUARD_NAMES[code], (cs[b0], cs[b1]), (cs[a0], cs[a1]), yb, ya, gv, rel)
+        for te, (leg, code, b0, b1, a0, a1), yb, ya, (gv, rel) in zip(
+            e_t.tolist(), e_i.tolist(), e_yb, e_ya, e_v.tolist(), strict=True
         )
+    ]
     if reason == R_END:
         message = f"reached t = {t_end:g} s"
     elif reason == R_STRIDES:
@@ -1605,8 +1601,10 @@ def simulate_batch(
     if n_threads == 1:
         k._k_batch(*args, 0, nb)
     else:
-        # blocks of a few runs, handed out dynamically (runs differ in cost: falls end early)
-        size = max(1, min(64, nb // (8 * n_threads)))
+        # blocks of a few runs, handed out dynamically (runs differ in cost: falls end
+        # early); at least 16 blocks per thread, so the last block leaves a thread idle
+        # for little of the run
+        size = max(1, min(16, nb // (16 * n_threads)))
         blocks = [(lo, min(lo + size, nb)) for lo in range(0, nb, size)]
         with ThreadPoolExecutor(max_workers=n_threads) as pool:
             list(pool.map(lambda b: k._k_batch(*args, b[0], b[1]), blocks))

@@ -309,7 +309,11 @@ def stance_leg(t, y, p, leg, contact):
     # u = (-sin th, cos th) and n = (-cos th, -sin th)
     sth = -ux
     cth = uy
-    th = atan2(sth, cth)
+    # th = atan2(sth, cth), written with one asin: the same angle on every quadrant
+    # (cth < 0: pi - asin, with the sign of sth), and in libm asin costs a third of
+    # atan2, which was a fifth of the compiled engine's time (docs/performance.md).
+    a = asin(sth)
+    th = where(cth >= 0.0, a, where(sth >= 0.0, 3.141592653589793, -3.141592653589793) - a)
     rvx = y[S.VX] - vax
     rvy = y[S.VY] - vay
     dL = ux * rvx + uy * rvy
@@ -328,9 +332,12 @@ def stance_leg(t, y, p, leg, contact):
         f_heel = F * cth - tau * (sth / L + 1.0 / lf)  # Eq. 2
         cop = ax + lf * f_toe / fmax(f_heel + f_toe, 1e-9) + 0.0 * f_heel
     elif contact == TOE:
-        # Eq. 3: moment balance of the massless foot about the toe, and Eq. 4.
-        c = cos(thf + th)
-        s = sin(thf + th)
+        # Eq. 3: moment balance of the massless foot about the toe, and Eq. 4. cos and
+        # sin of (th_f + theta) by the angle-sum formulas: the same numbers up to
+        # rounding, and no trigonometry of theta, so a compiled caller that does not
+        # read the theta field drops its atan2.
+        c = cos(thf) * cth - sin(thf) * sth
+        s = sin(thf) * cth + cos(thf) * sth
         tau = F * lf * c / (1.0 + lf / L * s)
         f_heel = 0.0 * F
         f_toe = F * cth - tau * sth / L
