@@ -175,6 +175,13 @@ _NUMBA_CALLS = frozenset(
 )  # fmt: skip
 
 
+def _rebind(f: types.FunctionType, glb: dict[str, Any]) -> types.FunctionType:
+    """``f`` with its global names (math, other equations) looked up in ``glb``."""
+    g = types.FunctionType(f.__code__, glb, f.__name__, f.__defaults__, f.__closure__)
+    g.__doc__ = f.__doc__
+    return g
+
+
 @cache
 def build(name: str) -> types.SimpleNamespace:
     """The functions of :mod:`fowalk.equations` bound to backend ``name``.
@@ -197,9 +204,7 @@ def build(name: str) -> types.SimpleNamespace:
     }
     if name != "numba":
         for k, f in funcs.items():
-            g = types.FunctionType(f.__code__, glb, k, f.__defaults__, f.__closure__)
-            g.__doc__ = f.__doc__
-            glb[k] = g
+            glb[k] = _rebind(f, glb)
         return types.SimpleNamespace(**glb)
     import numba
 
@@ -210,30 +215,22 @@ def build(name: str) -> types.SimpleNamespace:
         # (the rule of equations.py, which this enforces at compile time), so the NRT
         # would only add an atomic incref/decref pair per array argument and call: about
         # a third of a double-support field evaluation, and contended between threads
-        # that share the parameter array (docs/performance.md, "Reference counting").
+        # that share the parameter array (docs/performance.md, "What changed in session 3").
         jit = numba.njit(cache=cached, error_model="numpy", boundscheck=False, _nrt=False)
         # The building blocks are inlined (numba IR level) into the model interface
         # functions that call them; the interface (_NUMBA_CALLS) stays one compiled
         # function each, so callers compile fast.
         inline = numba.njit(error_model="numpy", boundscheck=False, inline="always")
         for k, f in funcs.items():
-            g = types.FunctionType(f.__code__, glb, k, f.__defaults__, f.__closure__)
-            g.__doc__ = f.__doc__
-            glb[k] = jit(g) if k in _NUMBA_CALLS else inline(g)
+            glb[k] = (jit if k in _NUMBA_CALLS else inline)(_rebind(f, glb))
         # Inlined twins of the interface functions (ns.inline.<name>) for the hot paths:
         # a caller that inlines stance_leg lets LLVM drop the fields it does not read
-        # (the leg angle's atan2 where only forces are needed, the centre of pressure,
-        # ...; the math functions are pure). The vector field, evaluated 12 times a
-        # step, is compiled that way.
+        # (the leg angle where only forces are needed, the centre of pressure, ...; the
+        # math functions are pure). The vector field, evaluated 12 times a step, is
+        # compiled that way.
         twins: dict[str, Any] = dict(glb)
         for k in _NUMBA_CALLS:
-            f = funcs[k]
-            g = types.FunctionType(f.__code__, twins, k, f.__defaults__, f.__closure__)
-            g.__doc__ = f.__doc__
-            twins[k] = inline(g)
-        f = funcs["rhs"]
-        g = types.FunctionType(f.__code__, twins, "rhs", f.__defaults__, f.__closure__)
-        g.__doc__ = f.__doc__
-        glb["rhs"] = jit(g)
+            twins[k] = inline(_rebind(funcs[k], twins))
+        glb["rhs"] = jit(_rebind(funcs["rhs"], twins))
         glb["inline"] = types.SimpleNamespace(**{k: twins[k] for k in _NUMBA_CALLS})
     return types.SimpleNamespace(**glb)

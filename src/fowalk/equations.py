@@ -335,7 +335,7 @@ def stance_leg(t, y, p, leg, contact):
         # Eq. 3: moment balance of the massless foot about the toe, and Eq. 4. cos and
         # sin of (th_f + theta) by the angle-sum formulas: the same numbers up to
         # rounding, and no trigonometry of theta, so a compiled caller that does not
-        # read the theta field drops its atan2.
+        # read the theta field drops its evaluation.
         c = cos(thf) * cth - sin(thf) * sth
         s = sin(thf) * cth + cos(thf) * sth
         tau = F * lf * c / (1.0 + lf / L * s)
