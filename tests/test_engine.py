@@ -345,3 +345,29 @@ def test_second_process_loads_the_compiled_engine_from_disk() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     hits, misses = (int(v) for v in out.stdout.split())
     assert hits >= 1 and misses == 0, out.stdout
+
+
+def test_cache_keeps_the_most_recently_used_versions(tmp_path, monkeypatch) -> None:
+    """A new cache directory prunes all but the CACHE_KEEP most recently used ones; other
+    files and directories under the root are left alone."""
+    import os
+
+    from fowalk.backend import CACHE_KEEP, numba_cache_dir, source_key
+
+    monkeypatch.setenv("FOWALK_NUMBA_CACHE", str(tmp_path))
+    old = []
+    for i in range(CACHE_KEEP + 2):  # older versions, last used i hours ago
+        d = tmp_path / f"{i:016x}"
+        d.mkdir()
+        (d / "last_used").touch()
+        os.utime(d / "last_used", (1e9 - 3600 * i, 1e9 - 3600 * i))
+        old.append(d)
+    (tmp_path / "not-a-key").mkdir()
+    path = numba_cache_dir()
+    assert path == str(tmp_path / source_key())
+    kept = sorted(p.name for p in tmp_path.iterdir())
+    # the new directory and the CACHE_KEEP - 1 most recently used old ones survive
+    assert kept == sorted([source_key(), "not-a-key"] + [d.name for d in old[: CACHE_KEEP - 1]])
+    # asking again (same version) prunes nothing more
+    numba_cache_dir()
+    assert sorted(p.name for p in tmp_path.iterdir()) == kept

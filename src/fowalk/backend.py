@@ -26,6 +26,8 @@ import hashlib
 import math
 import os
 import platform
+import re
+import shutil
 import types
 from collections.abc import Iterator
 from functools import cache
@@ -34,7 +36,7 @@ from typing import Any
 
 from . import equations
 
-__all__ = ["MATH_NAMES", "build", "numba_cache_dir", "source_key"]
+__all__ = ["MATH_NAMES", "build", "numba_cache_dir", "prune_numba_cache", "source_key"]
 
 MATH_NAMES = ("sin", "cos", "sqrt", "atan2", "asin", "floor", "where", "fmin", "fmax")
 
@@ -138,10 +140,45 @@ def numba_cache_dir() -> str | None:
     )  # fmt: skip
     path = root / source_key()
     try:
+        new = not path.exists()
         path.mkdir(parents=True, exist_ok=True)
+        (path / _STAMP).touch()
+        if new:
+            prune_numba_cache(root, keep=CACHE_KEEP)
     except OSError:
         return None
     return str(path) if os.access(path, os.W_OK) else None
+
+
+#: Cache directories (source versions) kept when a new one is made; see prune_numba_cache.
+CACHE_KEEP = 4
+_STAMP = "last_used"  # touched by every process that uses a cache directory
+
+
+def prune_numba_cache(root: str | os.PathLike, *, keep: int = CACHE_KEEP) -> list[str]:
+    """Delete all but the ``keep`` most recently used cache directories under ``root``.
+
+    Every edit or upgrade of fowalk (and of numba, numpy, scipy or Python) makes a new
+    directory of about 7 MB (:func:`numba_cache_dir`); this runs each time one is made. A
+    directory counts as used when a process last asked for it (the time of its
+    ``last_used`` stamp). Only directories named like a :func:`source_key` (16 hex digits)
+    are touched. Returns the deleted paths.
+    """
+    if keep < 1:
+        raise ValueError(f"keep = {keep!r} is not valid; expected an integer >= 1")
+    root = Path(root)
+    dirs = [d for d in root.iterdir() if d.is_dir() and re.fullmatch(r"[0-9a-f]{16}", d.name)]
+
+    def last_used(d: Path) -> float:
+        stamp = d / _STAMP
+        return (stamp if stamp.exists() else d).stat().st_mtime
+
+    dirs.sort(key=last_used, reverse=True)
+    gone = []
+    for d in dirs[keep:]:
+        shutil.rmtree(d, ignore_errors=True)
+        gone.append(str(d))
+    return gone
 
 
 @contextlib.contextmanager
