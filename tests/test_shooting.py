@@ -98,3 +98,26 @@ def test_collocation_matches_newton(orbit, problem):
     assert np.max(np.abs(sol.z - orbit.z)) < 1e-8
     ref_times = np.array([e.t for e in problem.reference.events])
     assert np.max(np.abs(sol.event_times - ref_times)) < 1e-9
+
+
+@pytest.mark.parametrize("name", ["case1", "point-foot"])
+def test_shooting_reproduces_newton_on_other_presets(name):
+    """The shooting solve converges from the Newton orbit of case1 (it failed in session 2
+    with abstol 1e-13, below the noise of the adaptive flows) and of point-foot (failed the
+    same way after a rounding-level change of the equations), and lands on it."""
+    from fowalk.orbits import find_orbit, initial_guess
+    from fowalk.params import preset
+    from fowalk.section import make_section
+
+    p = preset(name)
+    sec = make_section(p)
+    orb = find_orbit(p, sec, initial_guess(p, sec, engine="fast"), engine="fast")
+    assert orb.converged
+    sol = solve(ShootingProblem(orb))
+    # the two fixed points differ by integration error (rtol 1e-11 Newton, CVODES 1e-12)
+    # amplified by (I - DP)^-1: measured 5e-11 (case1) and 1.1e-10 (point-foot)
+    assert np.max(np.abs(sol.z - orb.z)) < 1e-8
+    assert sol.residuals["dynamics_defect"] < 1e-10  # m, m/s
+    assert sol.residuals["periodicity"] < 1e-10
+    with pytest.raises(ValueError, match="abstol"):
+        solve(ShootingProblem(orb), abstol=0.0)

@@ -377,7 +377,9 @@ class ShootingSolution:
     problem: ShootingProblem = field(repr=False)
 
 
-def solve(problem: ShootingProblem, W0: np.ndarray | None = None) -> ShootingSolution:
+def solve(
+    problem: ShootingProblem, W0: np.ndarray | None = None, *, abstol: float | None = None
+) -> ShootingSolution:
     """Solve the square shooting system with CasADi's Newton rootfinder.
 
     Parameters
@@ -385,13 +387,23 @@ def solve(problem: ShootingProblem, W0: np.ndarray | None = None) -> ShootingSol
     problem : ShootingProblem
     W0 : ndarray, shape (n_unknowns,), optional
         Initial guess (default: the reference stride of the orbit, ``w_reference``).
+    abstol : float, optional
+        Newton stops when the largest residual (:meth:`ShootingProblem.residual_expr`,
+        event conditions scaled) is below it. Default ``10 * problem.rtol``: the flows are
+        adaptive, so below their tolerance the residual is noise. A change of ``W`` by
+        1e-12 changes the step sequence, and the residual then jumps by up to 1e-11
+        (measured on point-foot at rtol 1e-12). A stricter ``abstol`` made convergence a
+        matter of luck: the line search rejects every step once the residual is noise.
     """
+    abstol = 10.0 * problem.rtol if abstol is None else float(abstol)
+    if not abstol > 0.0:
+        raise ValueError(f"abstol = {abstol!r} is not valid; expected a positive number")
     tic = time.perf_counter()
     W = ca.MX.sym("W", problem.n_unknowns)
     R = ca.Function("R", [W], [problem.residual_expr(W)])
     Wp = ca.MX.sym("Wp", 0)
     G = ca.Function("G", [W, Wp], [R(W)])
-    rf = ca.rootfinder("shooting", "newton", G, {"abstol": 1e-13, "max_iter": 30})
+    rf = ca.rootfinder("shooting", "newton", G, {"abstol": abstol, "max_iter": 30})
     W0 = problem.w_reference if W0 is None else np.asarray(W0, dtype=float)
     Ws = np.asarray(rf(W0, ca.DM.zeros(0))).ravel()
     res = {name: float(np.max(np.abs(getattr(problem, name)(Ws)))) for name in problem.RESIDUALS}
