@@ -3,9 +3,10 @@
     PYTHONPATH=src python analysis/bench_basin.py [--grid 128] [--strides 20]
         [--dask-grid 64] [--jobs 2] [--json OUT.json]
 
-The numba engine is compiled once per process (about 30-50 s) and that time is measured
-and reported separately: every worker process (loky, dask) is warmed up before the timed
-sweeps. Times are wall-clock; the machine load is printed with them.
+The numba engine is compiled once (about 70 s; later processes load it from the disk
+cache) and that time is measured and reported separately: every worker process (loky,
+dask) is warmed up before the timed sweeps. Times are wall-clock; the machine load is
+printed with them.
 
 * ``loky``: the default backend (joblib process pool, ``--jobs`` workers), full grid.
 * ``threads``: the same sweep in one process, the engine's own nogil threads

@@ -280,3 +280,8 @@ def test_leg_angle_all_quadrants(contact):
             got = ns.stance_leg(0.1, y, pv, 0, int(contact))[IDX["theta"]]
             d = abs(got - want)
             assert min(d, 2 * math.pi - d) < 1e-12, (ang, got, want)  # rad
+    # a horizontal leg (the mass level with the ankle) stays in the domain of asin
+    y[S.X], y[S.Y] = ax + 0.9, ay
+    for ns in (NS, nb):
+        got = ns.stance_leg(0.1, y, pv, 0, int(contact))[IDX["theta"]]
+        assert abs(got - (-math.pi / 2)) < 1e-12  # rad

@@ -13,7 +13,8 @@ Pipeline per preset, as :func:`bench_orbits` runs it:
    (:func:`fowalk.shooting.solve`, strobe section only).
 
 The section is the default one (strobe for the clock-driven models, apex for bslip). The
-numba compile of the fast engine (30-50 s, once per process) is done first and excluded.
+numba compile of the fast engine (about 70 s once, then the disk cache) is done first and
+excluded.
 A preset without an orbit (its walk falls) is reported as an outcome.
 """
 

@@ -26,11 +26,15 @@ for step:
   stance leg and point (:func:`_k_guard_vals`);
 * the section-only kernels (:func:`strides_fast`, :func:`simulate_batch`) leave the ledger
   quadratures ``W_*``, ``IMP_*`` out of the error norm unless ``ledger=True`` (they do not
-  feed back into the dynamics, and controlling them set the step size).
+  feed back into the dynamics, and controlling them set the step size);
+* the kernels that allocate nothing are compiled without numba's reference counting
+  (``_nrt=False``, like the equations; ``_NRT_KERNELS`` lists the others), and the guard
+  screen inlines ``stance_leg`` (``build("numba").inline``) so that the fields it does
+  not read are never computed.
 
 Parameters reach the compiled code only as the runtime vector ``WalkerParams.vector()``;
 nothing about a parameter set is compiled in. Compilation happens on the first call of
-:func:`simulate_fast`, :func:`strides_fast` or :func:`simulate_batch` (about 30-55 s, see
+:func:`simulate_fast`, :func:`strides_fast` or :func:`simulate_batch` (about 70 s, see
 ``docs/performance.md``) and is cached on disk in a directory keyed by a hash of the whole
 package source (:func:`fowalk.backend.numba_cache_dir`), so an edit of ``equations.py``
 can never be served stale; ``import fowalk.engine`` itself does not import numba.
@@ -1289,7 +1293,8 @@ def simulate_fast(
     (st, reason, t, _, _, _, n_steps, _, info, s_t, s_y, s_c, e_t, e_i, e_yb, e_ya, e_v) = res[:17]
     status = OUTCOMES[st]
     # Python-side conversion in bulk (tolist, enum members by index, row views of the
-    # kernel's fresh arrays): per event it costs as much as the integration otherwise.
+    # kernel's fresh arrays): converting each number on its own took about 10 % of the
+    # whole call.
     cs = tuple(Contact)
     events = [
         Event(te, leg, GUARD_NAMES[code], (cs[b0], cs[b1]), (cs[a0], cs[a1]), yb, ya, gv, rel)

@@ -311,8 +311,9 @@ def stance_leg(t, y, p, leg, contact):
     cth = uy
     # th = atan2(sth, cth), written with one asin: the same angle on every quadrant
     # (cth < 0: pi - asin, with the sign of sth), and in libm asin costs a third of
-    # atan2, which was a fifth of the compiled engine's time (docs/performance.md).
-    a = asin(sth)
+    # atan2, which was a fifth of the compiled engine's time (docs/performance.md). The
+    # clip keeps a horizontal leg, where rounding can give |sth| = 1 + 1 ulp, in domain.
+    a = asin(clip(sth, -1.0, 1.0))
     th = where(cth >= 0.0, a, where(sth >= 0.0, 3.141592653589793, -3.141592653589793) - a)
     rvx = y[S.VX] - vax
     rvy = y[S.VY] - vay
