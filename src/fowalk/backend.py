@@ -259,7 +259,8 @@ def build(name: str) -> types.SimpleNamespace:
         # function each, so callers compile fast.
         inline = numba.njit(error_model="numpy", boundscheck=False, inline="always")
         for k, f in funcs.items():
-            glb[k] = (jit if k in _NUMBA_CALLS else inline)(_rebind(f, glb))
+            if k != "rhs":  # compiled below, against the inlined twins
+                glb[k] = (jit if k in _NUMBA_CALLS else inline)(_rebind(f, glb))
         # Inlined twins of the interface functions (ns.inline.<name>) for the hot paths:
         # a caller that inlines stance_leg lets LLVM drop the fields it does not read
         # (the leg angle where only forces are needed, the centre of pressure, ...; the

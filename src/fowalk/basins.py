@@ -56,6 +56,7 @@ import numpy as np
 
 from .equations import N_STATE, SWING, S
 from .params import ParameterError, WalkerParams
+from .simulate import ENGINES
 
 __all__ = [
     "CLASSES",
@@ -73,7 +74,6 @@ C_CONVERGED, C_OTHER, C_FELL, C_UNDECIDED = range(4)
 GRID_RANGE = (2, 512)
 STRIDES_RANGE = (1, 1000)
 BACKENDS = ("serial", "loky", "dask")
-ENGINES = ("fast", "reference")
 #: Touchdown coordinates compared with the orbit's (units: s, m, m/s, m/s, m, m).
 #: Default half-width of the grid, in orbit ranges (case2 with feedback: the basin's
 #: radius is about 0.17 range, so the default grid shows its edge).
@@ -849,10 +849,10 @@ def run_sweep(
     tasks = [dict(base, cells=b, z=sweep.cell_states(b)) for b in blocks]
     bar = _Progress(spec.n_cells, int(done.sum()), progress)
     computed = 0
+    names = [name for name in _CELL_VARS if name != "done"]
     try:
         for res in _execute(tasks, backend, scheduler, n_jobs):
             cells = res["cells"]
-            names = [name for name in _CELL_VARS if name != "done"]
             for name in names:
                 sweep.arrays[name].reshape(-1)[cells] = res[name]
             sweep.arrays["done"].reshape(-1)[cells] = 1

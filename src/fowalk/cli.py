@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from .simulate import ENGINES
+
 __all__ = ["main"]
 
 
@@ -405,7 +407,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--from-standing", action="store_true", help="start standing at rest (the default)"
     )
     start.add_argument("--from-midstride", action="store_true", help="start mid-stride at 1.15 m/s")
-    sp.add_argument("--engine", choices=["reference", "fast"], default="fast")
+    sp.add_argument("--engine", choices=list(ENGINES), default="fast")
     sp.add_argument("--rtol", type=float, default=1e-10, help="integrator tolerance")
     sp.add_argument("--out", metavar="RUN.npz", help="save the run")
     sp.add_argument(
@@ -434,13 +436,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="Poincare section (default: strobe; apex for bslip)",
     )
-    sp.add_argument("--engine", choices=["reference", "fast"], default="fast")
+    sp.add_argument("--engine", choices=list(ENGINES), default="fast")
     sp.add_argument("--out", metavar="ORBIT.json")
     sp.add_argument("--json", action="store_true")
     sp.set_defaults(func=cmd_orbit)
 
     sp = sub.add_parser("floquet", help="multipliers of every preset, feedback on and off")
-    sp.add_argument("--engine", choices=["reference", "fast"], default="fast")
+    sp.add_argument("--engine", choices=list(ENGINES), default="fast")
     sp.add_argument("--fig", default="floquet_spectra.png", metavar="PNG")
     sp.add_argument("--out", metavar="TABLE.json")
     sp.add_argument("--json", action="store_true")
@@ -465,7 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("report", help="the stability report: every preset, every answer")
     sp.add_argument("--out", default="report", metavar="DIR", help="output folder")
     sp.add_argument("--quick", action="store_true", help="short horizons (under 2 min)")
-    sp.add_argument("--engine", choices=["reference", "fast"], default="fast")
+    sp.add_argument("--engine", choices=list(ENGINES), default="fast")
     sp.add_argument("--json", action="store_true", help="print summary.json's claim table")
     sp.set_defaults(func=cmd_report)
     return ap

@@ -1153,7 +1153,7 @@ def _kernels(backend_name: str = "numba") -> types.SimpleNamespace:
     run :func:`_k_batch` blocks in parallel.
     ``"python"``: the same source run by the interpreter (slow; for debugging).
     """
-    from .backend import build, numba_caching
+    from .backend import _rebind, build, numba_caching
 
     ns = build(backend_name)
     glb: dict[str, Any] = dict(globals())
@@ -1168,8 +1168,7 @@ def _kernels(backend_name: str = "numba") -> types.SimpleNamespace:
     ctx = numba_caching() if backend_name == "numba" else contextlib.nullcontext(False)
     with ctx as cached:
         for name in _KERNEL_NAMES:
-            f = globals()[name]
-            g = types.FunctionType(f.__code__, glb, name, f.__defaults__, f.__closure__)
+            g = _rebind(globals()[name], glb)
             if backend_name == "numba":
                 import numba
 

@@ -150,18 +150,14 @@ def write_block(path: str | Path, key: str, index: int, arrays: dict[str, np.nda
     ``arrays``: ``cells`` (flat cell indices, shape (n,)) and one (n,) array per cell
     variable.
     """
+    import io
+
+    from .io import atomic_write_bytes
+
     d = _journal(Path(path))
-    d.mkdir(exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, key=np.array(key), **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, d / f"block-{int(index):08d}.npz")
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    buf = io.BytesIO()
+    np.savez(buf, key=np.array(key), **arrays)
+    atomic_write_bytes(d / f"block-{int(index):08d}.npz", buf.getvalue())
     _fsync_dir(d)
 
 
