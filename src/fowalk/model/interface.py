@@ -1,0 +1,593 @@
+"""The model interface: what one Python module must define to be a fowalk model.
+
+A model is one module written in the single-source style of :mod:`fowalk.model.equations`:
+its functions read their math from the module-level names ``sin, cos, sqrt, atan2, asin,
+floor, where, fmin, fmax`` (import them from here; :mod:`fowalk.model.backend` rebinds them
+for Python floats, numpy, numba and CasADi), return floats or tuples of floats, and read
+parameters from the flat vector ``p`` by the index enum :func:`param_index` makes.
+
+Required module names
+---------------------
+``NAME`` : str
+    The model's name (``"rimless-wheel"``).
+``Params`` : frozen dataclass
+    Its parameters; fields made by :func:`param`, :func:`choice` or :func:`flag` carry unit,
+    valid range, source and description. Subclass :class:`ModelParams` for validation,
+    ``vector()`` and ``describe()``.
+``State`` : IntEnum
+    Names of the state vector ``y`` (``len(State)`` entries).
+``Mode`` : IntEnum
+    The discrete modes (for a walker with two legs, one value per contact pair).
+``flow(t, y, p, mode)``
+    The vector field of mode ``mode`` (an int constant for CasADi, a runtime int for
+    numba): a tuple of ``len(State)`` floats.
+``GUARDS`` : dict ``{Mode: tuple of Guard}``
+    The guards watched in each mode (:class:`Guard`: named after the physical event, with
+    direction and kind).
+``TRANSITIONS`` : dict ``{(Mode, event name): Transition}``
+    The transition table: the next mode and the reset of each event in each mode.
+``SECTIONS`` : dict ``{name: EventSection | StrobeSection | factory}``
+    Poincaré sections of the return map; the first is the default. A factory
+    ``factory(params) -> EventSection | StrobeSection`` builds a section whose coordinates
+    depend on the parameters.
+``start(params)``
+    A state the model walks from: ``(t0, y0, mode0)``, used as the initial guess of orbit
+    searches and as the default start of a simulation.
+
+Optional module names
+---------------------
+``PRESETS`` : dict ``{name: Params}`` (default ``{NAME: Params()}``);
+``measures(result)`` -> dict of float (speed ``speed_mps``, ``step_length_m``,
+``step_time_s``, ...) over the result's last strides; ``STRIDE_EVENT`` (default: the
+first section's event) with ``STRIDE_LEG``; ``N_ERR`` (state entries under error control,
+default all); ``VARIANTS`` with ``VARIANT_PARAM`` (see :class:`Model`); ``decode(mode) ->
+tuple of int`` and ``encode(parts) -> mode`` when a mode is a tuple of per-leg contact states
+(default: the mode itself, ``(mode,)``); and the engine hooks
+listed in :data:`HOOKS` (each a single-source function; absent hooks get neutral defaults).
+
+Load a module with :func:`load_model`; a module that lacks a name, or defines it wrongly,
+raises :class:`ModelError` naming it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import hashlib
+import importlib
+import importlib.util
+import inspect
+import sys
+import types
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as _np
+
+from fowalk.model.params import ParameterError, Range
+
+__all__ = [
+    "HOOKS",
+    "REQUIRED",
+    "EventSection",
+    "Guard",
+    "Model",
+    "ModelError",
+    "ModelParams",
+    "StrobeSection",
+    "Transition",
+    "choice",
+    "flag",
+    "load_model",
+    "param",
+    "param_index",
+]
+
+# Math names of the single-source style (numpy defaults; rebound per backend).
+sin = _np.sin
+cos = _np.cos
+sqrt = _np.sqrt
+atan2 = _np.arctan2
+asin = _np.arcsin
+floor = _np.floor
+where = _np.where
+fmin = _np.minimum
+fmax = _np.maximum
+
+
+class ModelError(ValueError):
+    """A model module is missing a name the interface needs, or defines it wrongly."""
+
+
+# ---------------------------------------------------------------------------------------
+# Parameters
+# ---------------------------------------------------------------------------------------
+def param(
+    default: float,
+    *,
+    unit: str,
+    range: tuple[float, float],  # noqa: A002 - the field's valid range, as in the docs
+    doc: str,
+    source: str = "",
+    open_lo: bool = False,
+    open_hi: bool = False,
+    integer: bool = False,
+) -> Any:
+    """A numeric parameter field with unit, valid range (closed unless ``open_*``; an
+    integer if ``integer``), a one-line description and the published source of its
+    default."""
+    lo, hi = range
+    return field(
+        default=default,
+        metadata={"unit": unit, "range": (lo, hi), "open_lo": open_lo, "doc": doc,
+                  "source": source, "valid": Range(lo, hi, unit, open_lo=open_lo,
+                                                  open_hi=open_hi, integer=integer)},
+    )  # fmt: skip
+
+
+def choice(default: str, choices: tuple[str, ...], *, doc: str, source: str = "") -> Any:
+    """A parameter that takes one of ``choices`` (its index goes into the vector)."""
+    return field(default=default, metadata={"choices": choices, "doc": doc, "source": source})
+
+
+def flag(default: bool, *, doc: str, source: str = "") -> Any:
+    """A true/false parameter (1.0 / 0.0 in the vector)."""
+    return field(default=default, metadata={"bool": True, "doc": doc, "source": source})
+
+
+def _check_field(f: dataclasses.Field, value: Any) -> None:
+    md = f.metadata
+    if "choices" in md:
+        if value not in md["choices"]:
+            raise ParameterError(
+                f"{f.name} = {value!r} is not valid; choose one of: {', '.join(md['choices'])}"
+            )
+    elif md.get("bool"):
+        if not isinstance(value, bool | _np.bool_):
+            raise ParameterError(f"{f.name} = {value!r} is not valid; expected true or false")
+    elif "valid" in md:
+        md["valid"].check(f.name, value)
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    """Base of a model's frozen parameter dataclass.
+
+    Every field is validated on construction (and by :func:`dataclasses.replace`); the flat
+    runtime vector holds the fields in declaration order (choices as their index, flags as
+    1.0 / 0.0), indexed by :func:`param_index`. Override ``check()`` for conditions that
+    involve several fields (raise :class:`fowalk.model.params.ParameterError`).
+    """
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            _check_field(f, getattr(self, f.name))
+        self.check()
+
+    def check(self) -> None:
+        """Cross-field validation (none by default)."""
+
+    @classmethod
+    def describe(cls) -> list[tuple[str, str, str, str]]:
+        """Rows ``(name, unit, valid range or choices, description)`` for every field."""
+        rows = []
+        for f in dataclasses.fields(cls):
+            md = f.metadata
+            if "choices" in md:
+                rng = " | ".join(md["choices"])
+            elif md.get("bool"):
+                rng = "true | false"
+            else:
+                rng = str(md["valid"])
+            rows.append((f.name, md.get("unit", ""), rng, md.get("doc", "")))
+        return rows
+
+    def to_dict(self) -> dict[str, Any]:
+        """All fields as plain JSON-serialisable values."""
+        return dataclasses.asdict(self)
+
+    def vector(self) -> _np.ndarray:
+        """The flat runtime vector, shape ``(len(fields),)``, float64."""
+        out = []
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if "choices" in f.metadata:
+                out.append(float(f.metadata["choices"].index(v)))
+            else:
+                out.append(float(v))
+        return _np.array(out, dtype=float)
+
+
+def param_index(cls: type) -> type[enum.IntEnum]:
+    """An IntEnum ``P`` with one member per field of ``cls``, named as the field, valued
+    as its index in :meth:`ModelParams.vector` (equations read ``p[P.slope_rad]``)."""
+    names = [f.name for f in dataclasses.fields(cls)]
+    return enum.IntEnum("P", {n: i for i, n in enumerate(names)})
+
+
+# ---------------------------------------------------------------------------------------
+# Guards, transitions, sections
+# ---------------------------------------------------------------------------------------
+KINDS = ("transition", "fell", "nonphysical")
+
+
+@dataclass(frozen=True)
+class Guard:
+    """A guard: the event fires when ``fn(t, y, p, *args)`` crosses zero from above.
+
+    Parameters
+    ----------
+    name : str
+        The physical event (``"touchdown"``, ``"heel_strike"``); the event log and the
+        transition table use it.
+    fn : callable
+        Single-source function ``fn(t, y, p, *args) -> float`` of the model module.
+    args : tuple of int
+        Constant integer arguments (a leg index, a contact state).
+    leg : int
+        The leg the event belongs to (0 left, 1 right; -1 for the body or a model without
+        leg identity); logged with the event.
+    kind : {"transition", "fell", "nonphysical"}
+        ``"transition"`` looks the event up in ``TRANSITIONS``; the other two end the run
+        with that outcome.
+    direction : int
+        Only ``-1`` (positive to non-positive) is supported: write the guard so that it is
+        positive while the mode lasts.
+    chain : bool
+        A unilateral-contact guard: if it is already clearly negative right after a reset,
+        the contact cannot hold and the event fires at once.
+    armed : callable, optional
+        ``armed(t, y, p, *args) -> float``: the guard is watched only while this is > 0.5
+        (a foot that must swing forward before it can land; scuffing at mid-swing does
+        not count). ``None``: always armed.
+    """
+
+    name: str
+    fn: Callable[..., Any]
+    args: tuple[int, ...] = ()
+    leg: int = -1
+    kind: str = "transition"
+    direction: int = -1
+    chain: bool = False
+    armed: Callable[..., Any] | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ModelError(f"guard {self.name!r}: kind = {self.kind!r}; valid: {KINDS}")
+        if self.direction != -1:
+            raise ModelError(
+                f"guard {self.name!r}: direction = {self.direction!r}; only -1 is supported "
+                f"(write the guard positive while the mode lasts)"
+            )
+        if not callable(self.fn):
+            raise ModelError(f"guard {self.name!r}: fn = {self.fn!r} is not a function")
+
+    @property
+    def key(self) -> tuple[str, int]:
+        """``(name, leg)``: how the transition table and the event log name this guard."""
+        return (self.name, self.leg)
+
+
+@dataclass(frozen=True)
+class Transition:
+    """One entry of the transition table.
+
+    ``reset(t, y, p, *args) -> tuple`` returns the new values of the state entries named in
+    ``slots`` (in that order); every other entry is continuous through the event. ``args``
+    are constant integers passed after ``p`` (default: the guard's ``args``).
+    """
+
+    next_mode: int
+    reset: Callable[..., Any] | None = None
+    slots: tuple[int, ...] = ()
+    args: tuple[int, ...] | None = None
+
+
+@dataclass(frozen=True)
+class EventSection:
+    """A Poincaré section at an event: the state just after ``event`` of ``leg`` (its reset
+    applied).
+
+    ``coords`` name the state entries that are the section coordinates ``z``; ``lift(z,
+    params) -> (t, y, mode)`` rebuilds the full state after the event from them (the other
+    entries follow from the event's constraint and the parameters). ``count``: the map
+    returns at the ``count``-th firing (2 for a stride of a two-legged step map).
+    """
+
+    name: str
+    event: str
+    coords: tuple[str, ...]
+    lift: Callable[[_np.ndarray, Any], tuple[float, _np.ndarray, int]]
+    leg: int = -1
+    count: int = 1
+
+
+@dataclass(frozen=True)
+class StrobeSection:
+    """A stroboscopic section of a clock-driven model: the state at clock phase ``phase``
+    of each period ``period(params)`` (s), in mode ``mode``; ``coords`` and ``lift`` as in
+    :class:`EventSection` (``lift`` returns the section time)."""
+
+    name: str
+    period: Callable[[Any], float]
+    phase: float
+    coords: tuple[str, ...]
+    lift: Callable[[_np.ndarray, Any], tuple[float, _np.ndarray, int]]
+
+
+#: Names every model module must define.
+REQUIRED = ("NAME", "Params", "State", "Mode", "flow", "GUARDS", "TRANSITIONS", "SECTIONS",
+            "start")  # fmt: skip
+
+#: Optional single-source engine hooks and what each does when absent.
+HOOKS = {
+    "next_break": "next_break(t, y, p, mode, breaks) -> float: the next time the field has a "
+    "kink (a segment end for the integrator); default: none",
+    "breaks": "breaks(p) -> ndarray: the constant array next_break reads; default: empty",
+    "stored_energy": "stored_energy(t, y, p, mode) -> float: energy a reset may release, "
+    "logged as Event.released_J; default: 0",
+    "zeno_period": "zeno_period(p) -> float (s): the window of the Zeno test; default 1 s",
+    "max_events": "max_events(p) -> float: more event batches within one window is Zeno; "
+    "default 50",
+    "switch_time": "switch_time(p) -> float (s): a scheduled parameter switch (logged as "
+    "the event SWITCH_NAME); default: never",
+    "switch_before": "switch_before(p, out): the parameters before the switch into out",
+    "guard_values": "guard_values(t, y, p, mode, n, gids, out): the values of guards gids[:n] "
+    "at once (a faster equal of evaluating each); default: each in turn",
+}
+
+
+# ---------------------------------------------------------------------------------------
+# The model object
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Model:
+    """A loaded model: the module's declarations, checked, with derived tables.
+
+    Attributes
+    ----------
+    name : str
+    module : module
+        The model module (its functions are what the backends bind).
+    params_cls : type
+        The parameter dataclass.
+    presets : dict of str to params
+    state, mode : IntEnum types
+    sections : dict of str to EventSection or StrobeSection
+    variants : tuple of str
+        Names of the transition-table variants (``("default",)`` unless the module sets
+        ``VARIANTS``); the variant of a parameter vector ``p`` is ``int(p[variant_param])``.
+    """
+
+    name: str
+    module: types.ModuleType
+    params_cls: type
+    presets: dict[str, Any]
+    state: type[enum.IntEnum]
+    mode: type[enum.IntEnum]
+    sections: dict[str, Any]
+    variants: tuple[str, ...] = ("default",)
+    variant_param: int | None = None
+    stride_event: str = ""
+    stride_leg: int = -1
+    n_err: int = 0
+    hooks: dict[str, Callable[..., Any]] = field(default_factory=dict)
+
+    @property
+    def n_state(self) -> int:
+        """Number of entries of the state vector."""
+        return len(self.state)
+
+    def variant(self, p: _np.ndarray) -> int:
+        """The transition-table variant of the parameter vector ``p``."""
+        return 0 if self.variant_param is None else int(p[self.variant_param])
+
+    def guards(self, mode: int, variant: int = 0) -> tuple[Guard, ...]:
+        """The guards watched in ``mode`` (of ``variant``), in declaration order."""
+        table = self.module.GUARDS
+        if self.variant_param is not None:
+            table = table[self.variants[variant]]
+        return tuple(table.get(self.mode(mode), ()))
+
+    def transitions(self, variant: int = 0) -> dict[tuple[int, tuple[str, int]], Transition]:
+        """The transition table ``{(mode, (event, leg)): Transition}`` of ``variant``."""
+        table = self.module.TRANSITIONS
+        if self.variant_param is not None:
+            table = table[self.variants[variant]]
+        return dict(table)
+
+    def transition(self, mode: int, guard: Guard, variant: int = 0) -> Transition:
+        """The table entry of ``guard`` firing in ``mode`` (a named :class:`ModelError` if
+        the table has none)."""
+        table = self.transitions(variant)
+        for key in ((self.mode(mode), guard.key), (self.mode(mode), guard.name)):
+            if key in table:
+                return table[key]
+        raise ModelError(
+            f"{self.name}: no transition for event {guard.name!r} (leg {guard.leg}) in mode "
+            f"{self.mode(mode).name}"
+        )
+
+    def section(self, name: str | None, params: Any) -> EventSection | StrobeSection:
+        """The section ``name`` (default: the first) for ``params`` (factories are called)."""
+        key = next(iter(self.sections)) if name is None else name
+        if key not in self.sections:
+            raise ParameterError(
+                f"section = {name!r} is not valid for model {self.name!r}; choose one of: "
+                f"{', '.join(self.sections)}"
+            )
+        s = self.sections[key]
+        return s if isinstance(s, EventSection | StrobeSection) else s(params)
+
+    def decode(self, mode: int) -> tuple[int, ...]:
+        """The parts of ``mode`` (per-leg contact states), or ``(mode,)``."""
+        fn = getattr(self.module, "decode", None)
+        return (int(mode),) if fn is None else tuple(int(c) for c in fn(int(mode)))
+
+    def encode(self, parts: Any) -> int:
+        """The mode of ``parts`` (an int mode is returned as is); a named ValueError if it
+        is not a mode of this model."""
+        fn = getattr(self.module, "encode", None)
+        try:
+            m = int(parts) if fn is None or isinstance(parts, int | _np.integer) else fn(parts)
+            return int(self.mode(int(m)))
+        except (TypeError, ValueError):
+            valid = ", ".join(f"{x.name} ({int(x)})" for x in self.mode)
+            raise ValueError(f"mode = {parts!r} is not valid for model {self.name!r}; valid: "
+                             f"{valid}") from None  # fmt: skip
+
+    def preset(self, name: str | None = None) -> Any:
+        """The named preset (default: the first)."""
+        if name is None:
+            return next(iter(self.presets.values()))
+        if name not in self.presets:
+            raise ParameterError(
+                f"preset = {name!r} is not valid for model {self.name!r}; choose one of: "
+                f"{', '.join(self.presets)}"
+            )
+        return self.presets[name]
+
+    def start(self, params: Any) -> tuple[float, _np.ndarray, int]:
+        """The module's ``start(params)``: ``(t0, y0, mode0)``."""
+        t0, y0, m0 = self.module.start(params)
+        return float(t0), _np.asarray(y0, dtype=float), int(m0)
+
+    def measures(self, result: Any) -> dict[str, float]:
+        """The module's ``measures(result)`` (empty if it defines none)."""
+        fn = getattr(self.module, "measures", None)
+        return {} if fn is None else dict(fn(result))
+
+    @property
+    def source_key(self) -> str:
+        """Hash (hex, 16 digits) of the model module's source: keys its compiled code."""
+        try:
+            src = inspect.getsource(self.module)
+        except (OSError, TypeError):
+            src = repr(sorted(vars(self.module)))
+        return hashlib.sha256(src.encode()).hexdigest()[:16]
+
+
+def _require(mod: types.ModuleType, where_: str) -> None:
+    missing = [n for n in REQUIRED if not hasattr(mod, n)]
+    if missing:
+        raise ModelError(
+            f"model {where_} does not define {', '.join(missing)} (a model module needs: "
+            f"{', '.join(REQUIRED)}; see docs/models.md)"
+        )
+
+
+def _check_tables(m: Model) -> None:
+    """Every guard of every mode is callable and has a table entry (or ends the run); every
+    next mode is a mode; every section names a state entry and an event that exists."""
+    for v in range(len(m.variants)):
+        events = set()
+        for mode in m.mode:
+            for g in m.guards(mode, v):
+                events.add(g.name)
+                if g.kind == "transition":
+                    tr = m.transition(mode, g, v)
+                    if int(tr.next_mode) not in {int(x) for x in m.mode}:
+                        raise ModelError(
+                            f"{m.name}: transition of {g.name!r} in {mode.name} goes to "
+                            f"{tr.next_mode!r}, which is not a Mode"
+                        )
+                    if tr.reset is not None and not callable(tr.reset):
+                        raise ModelError(f"{m.name}: reset of {g.name!r} is not a function")
+        for s in m.sections.values():
+            if not isinstance(s, EventSection | StrobeSection):
+                if callable(s):
+                    continue  # a factory: checked when it is built
+                raise ModelError(f"{m.name}: SECTIONS entry {s!r} is not a section")
+            bad = [c for c in s.coords if c not in m.state.__members__]
+            if bad:
+                raise ModelError(
+                    f"{m.name}: section {s.name!r} names state entries {bad} that are not in "
+                    f"State ({', '.join(m.state.__members__)})"
+                )
+            if isinstance(s, EventSection) and s.event not in events:
+                raise ModelError(
+                    f"{m.name}: section {s.name!r} is at event {s.event!r}, which no guard "
+                    f"fires (events: {', '.join(sorted(events))})"
+                )
+
+
+def _from_module(mod: types.ModuleType, where_: str) -> Model:
+    _require(mod, where_)
+    name = mod.NAME
+    if not isinstance(name, str) or not name:
+        raise ModelError(f"model {where_}: NAME = {name!r} must be a non-empty string")
+    for attr in ("State", "Mode"):
+        t = getattr(mod, attr)
+        if not (isinstance(t, type) and issubclass(t, enum.IntEnum) and len(t) > 0):
+            raise ModelError(f"model {name!r}: {attr} must be a non-empty IntEnum")
+    pc = mod.Params
+    if not (dataclasses.is_dataclass(pc) and isinstance(pc, type)):
+        raise ModelError(f"model {name!r}: Params must be a dataclass type")
+    if not callable(getattr(pc, "vector", None)):
+        raise ModelError(f"model {name!r}: Params has no vector(); subclass ModelParams")
+    for fn in ("flow", "start"):
+        if not callable(getattr(mod, fn)):
+            raise ModelError(f"model {name!r}: {fn} must be a function")
+    sections = dict(mod.SECTIONS)
+    if not sections:
+        raise ModelError(f"model {name!r}: SECTIONS is empty; define at least one section")
+    presets = dict(getattr(mod, "PRESETS", None) or {name: pc()})
+    variants = tuple(getattr(mod, "VARIANTS", ("default",)))
+    vparam = getattr(mod, "VARIANT_PARAM", None)
+    first = next(iter(sections.values()))
+    stride_event = getattr(mod, "STRIDE_EVENT", getattr(first, "event", ""))
+    hooks = {k: getattr(mod, k) for k in HOOKS if callable(getattr(mod, k, None))}
+    m = Model(
+        name=name,
+        module=mod,
+        params_cls=pc,
+        presets=presets,
+        state=mod.State,
+        mode=mod.Mode,
+        sections=sections,
+        variants=variants,
+        variant_param=None if vparam is None else int(vparam),
+        stride_event=stride_event,
+        stride_leg=int(getattr(mod, "STRIDE_LEG", getattr(first, "leg", -1))),
+        n_err=int(getattr(mod, "N_ERR", len(mod.State))),
+        hooks=hooks,
+    )
+    _check_tables(m)
+    return m
+
+
+def load_model(source: str | Path | types.ModuleType) -> Model:
+    """Load a model from a module, an importable module name or a ``.py`` file path.
+
+    Raises
+    ------
+    ModelError
+        The file does not exist or fails to import (the error is named), or the module
+        lacks a name the interface needs or defines it wrongly.
+    """
+    if isinstance(source, types.ModuleType):
+        return _from_module(source, source.__name__)
+    text = str(source)
+    if text.endswith(".py") or Path(text).suffix == ".py":
+        path = Path(text)
+        if not path.is_file():
+            raise ModelError(f"model file {text!r} does not exist")
+        key = "fowalk_user_model_" + hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:12]
+        spec = importlib.util.spec_from_file_location(key, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[key] = mod  # dataclasses and numba resolve the module by name
+        try:
+            spec.loader.exec_module(mod)
+        except Exception as exc:  # any error in the user's module is a bad input
+            sys.modules.pop(key, None)
+            raise ModelError(
+                f"model file {text!r} failed to import: {type(exc).__name__}: {exc}"
+            ) from None
+        return _from_module(mod, repr(text))
+    try:
+        mod = importlib.import_module(text)
+    except Exception as exc:
+        raise ModelError(f"model module {text!r} failed to import: {exc}") from None
+    return _from_module(mod, repr(text))
