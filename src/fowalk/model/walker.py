@@ -22,10 +22,28 @@ from __future__ import annotations
 
 import enum
 import itertools
+import math
+
+import numpy as np
 
 from fowalk.model import equations as eq
-from fowalk.model.equations import FLAT, STANCE, SWING, TOE, Contact, rhs, slot
-from fowalk.model.interface import Guard, Transition, where
+from fowalk.model.backend import ordered_guards
+from fowalk.model.equations import (
+    FLAT,
+    STANCE,
+    STANCE_FIELDS,
+    SWING,
+    TOE,
+    Contact,
+    mass_height,
+    rhs,
+    slot,
+    spring_energy,
+    stance_leg,
+    swing_duration,
+    touchdown,
+)
+from fowalk.model.interface import Guard, Transition, floor, fmax, fmin, where
 from fowalk.model.params import MODELS, P, WalkerParams
 from fowalk.model.params import PRESETS as _PRESET_FACTORIES
 from fowalk.model.walker_sections import SECTIONS, start
@@ -123,5 +141,156 @@ _TABLES = {
 GUARDS = {v: g for v, (g, _) in _TABLES.items()}
 TRANSITIONS = {v: t for v, (_, t) in _TABLES.items()}
 
-__all__ = ["GUARDS", "NAME", "PRESETS", "SECTIONS", "TRANSITIONS", "Mode", "decode", "encode",
-           "flow", "start"]  # fmt: skip
+SWITCH_NAME = "startup_switch"  # the logged end of the start-up gain schedule (leg -1)
+EVENT_TEXT = {"fell_floor": "the mass fell below the floor"}
+
+
+# ---------------------------------------------------------------------------------------
+# Engine hooks (single-source for the python and numba backends; both engines run them)
+# ---------------------------------------------------------------------------------------
+def phase_breaks(p) -> list[float]:
+    """Clock phases of one leg at which the vector field or the arming is not smooth."""
+    ph = [
+        0.0,
+        p[P.RET_START],
+        p[P.RET_STITCH],
+        p[P.ARM_B0],
+        p[P.ARM_B1],
+        p[P.SW_END],
+        0.75,  # wrap of the stance phase used by the stiffness profiles
+        p[P.PH_SS],
+        p[P.PH_PO],
+    ]
+    return sorted({float(x) % 1.0 for x in ph})
+
+
+def breaks(p) -> np.ndarray:
+    """:func:`phase_breaks` padded to 9 entries (one array shape for every parameter set,
+    so a batch stacks them; the duplicates do not change the next breakpoint)."""
+    b = phase_breaks(p)
+    return np.array(b + [b[-1]] * (9 - len(b)), dtype=float)
+
+
+INF = math.inf
+
+
+def next_break(t, y, p, mode, breaks):
+    """The next time after ``t`` at which the field is not smooth: the clock-phase knots
+    ``breaks`` of either leg, the end of the push-off foot trajectory, the arming delay
+    and the end of the swing transfer of a swinging leg, the start and end of the speed
+    ramp. (Engine-only: it branches on values, which the CasADi backend cannot.)"""
+    T = p[P.T]
+    best = INF
+    for leg in range(2):
+        s = t / T + p[P.PHASE0] + 0.5 * leg
+        s -= floor(s)
+        for b in breaks:
+            dt = ((b - s) % 1.0) * T
+            if dt <= 1e-12 * fmax(1.0, t):
+                dt += T
+            best = fmin(best, t + dt)
+        c = mode // 4 if leg == 0 else mode % 4
+        tau = y[slot(leg, 1)]
+        if c == TOE:
+            dt = p[P.T_PO] - tau
+            if dt > 1e-12:
+                best = fmin(best, t + dt)
+        elif c == SWING:
+            dt = p[P.ARM_DELAY] - tau
+            if dt > 1e-12:
+                best = fmin(best, t + dt)
+            dt = swing_duration(t, y, p, leg) - tau
+            if dt > 1e-12:
+                best = fmin(best, t + dt)
+    tb = p[P.V_HOLD]
+    if tb > t + 1e-12:
+        best = fmin(best, tb)
+    tb = p[P.V_HOLD] + p[P.V_RAMP]
+    if tb > t + 1e-12:
+        best = fmin(best, tb)
+    return best
+
+
+def stored_energy(t, y, p, mode):
+    """Elastic energy (J) stored in both legs' springs (a reset releases the difference)."""
+    return spring_energy(t, y, p, 0, mode // 4) + spring_energy(t, y, p, 1, mode % 4)
+
+
+def zeno_period(p):
+    """The Zeno window: one stride time ``T`` (s)."""
+    return p[P.T]
+
+
+def max_events(p):
+    """Event batches allowed within one stride time."""
+    return p[P.MAX_EVENTS]
+
+
+def switch_time(p):
+    """The end of the speed ramp, where the start-up gain schedule (Case 2's profiles)
+    switches to the preset's own (``startup_profiles = "case2"``); never otherwise."""
+    return where(p[P.STARTUP_C2] > 0.5, p[P.V_HOLD] + p[P.V_RAMP], INF)
+
+
+def switch_before(p, out):
+    """The parameters with the switch not yet made: the ramp one second longer."""
+    for i in range(p.shape[0]):
+        out[i] = p[i]
+    out[P.V_RAMP] += 1.0
+
+
+# The guard values of a mode from one stance_leg evaluation per stance leg: each force and
+# length guard of equations.py is a single field of stance_leg (heel_off = F_heel, toe_off
+# = F_toe, toe_pull = F_toe + STRICT_TOL, liftoff = F, overextension = LMAX - L). The
+# guard ids are the binder's (backend.ordered_guards); _GV_FIELD and _GV_LEG name each.
+_GV_FLOOR, _GV_TOUCHDOWN, _GV_HEEL_OFF, _GV_TOE_PULL, _GV_TOE_OFF, _GV_LIFTOFF, _GV_OVEREXT = range(
+    7
+)
+_GV_OF = {eq.mass_height: _GV_FLOOR, eq.touchdown: _GV_TOUCHDOWN, eq.heel_off: _GV_HEEL_OFF,
+          eq.toe_pull: _GV_TOE_PULL, eq.toe_off: _GV_TOE_OFF, eq.liftoff: _GV_LIFTOFF,
+          eq.overextension: _GV_OVEREXT}  # fmt: skip
+I_F = STANCE_FIELDS.index("F")
+I_L = STANCE_FIELDS.index("L")
+I_F_HEEL = STANCE_FIELDS.index("F_heel")
+I_F_TOE = STANCE_FIELDS.index("F_toe")
+
+
+def guard_values(t, y, p, mode, n, gids, out):
+    """Values of the guards ``gids[:n]`` in ``mode`` at ``(t, y)`` into ``out``: the same
+    numbers as each guard function, with every stance leg evaluated once."""
+    for j in range(n):
+        f = _GV_FIELD[gids[j]]
+        if f == _GV_FLOOR:
+            out[j] = mass_height(t, y, p)
+        elif f == _GV_TOUCHDOWN:
+            out[j] = touchdown(t, y, p, _GV_LEG[gids[j]])
+    for leg in range(2):
+        c = mode // 4 if leg == 0 else mode % 4
+        if c == SWING:
+            continue
+        r = stance_leg(t, y, p, leg, c)
+        for j in range(n):
+            g = gids[j]
+            if _GV_LEG[g] != leg:
+                continue
+            f = _GV_FIELD[g]
+            if f == _GV_HEEL_OFF:
+                out[j] = r[I_F_HEEL]
+            elif f == _GV_TOE_PULL:
+                out[j] = r[I_F_TOE] + p[P.STRICT_TOL]
+            elif f == _GV_TOE_OFF:
+                out[j] = r[I_F_TOE]
+            elif f == _GV_LIFTOFF:
+                out[j] = r[I_F]
+            elif f == _GV_OVEREXT:
+                out[j] = p[P.LMAX] - r[I_L]
+
+
+_ALL_GUARDS = ordered_guards(GUARDS, Mode, VARIANTS)
+_GV_FIELD = np.array([_GV_OF[g.fn] for g in _ALL_GUARDS], np.int64)
+_GV_LEG = np.array([g.leg for g in _ALL_GUARDS], np.int64)
+
+__all__ = ["EVENT_TEXT", "GUARDS", "NAME", "PRESETS", "SECTIONS", "SWITCH_NAME", "TRANSITIONS",
+           "Mode", "breaks", "decode", "encode", "flow", "guard_values", "max_events",
+           "next_break", "phase_breaks", "start", "stored_energy", "switch_before",
+           "switch_time", "zeno_period"]  # fmt: skip

@@ -10,12 +10,12 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
-from fowalk.model.equations import N_STATE, Contact
-from fowalk.model.hybrid import initial_contacts, standing_state
-from fowalk.model.params import WalkerParams
+from fowalk.model.interface import Model
+from fowalk.model.registry import model_of
 
 __all__ = [
     "EVENT_TIME_TOL",
@@ -24,6 +24,7 @@ __all__ = [
     "Outcome",
     "SimResult",
     "check_contacts",
+    "event_text",
     "start_state",
 ]
 
@@ -43,17 +44,35 @@ class Outcome(enum.Enum):
 
 @dataclass(frozen=True)
 class Event:
-    """One discrete transition (or the terminal event) in the log."""
+    """One discrete transition (or the terminal event) in the log.
+
+    ``contacts_before`` / ``contacts_after`` are the decoded parts of the modes (the
+    walker: the contact pair ``(left, right)``; a one-mode model: ``(mode,)``);
+    ``mode_before`` / ``mode_after`` the mode ints (filled from the contacts by the
+    :class:`SimResult` that holds the event when not given).
+    """
 
     t: float
     leg: int  # 0 left, 1 right, -1 body
     name: str
-    contacts_before: tuple[int, int]
-    contacts_after: tuple[int, int]
+    contacts_before: tuple[int, ...]
+    contacts_after: tuple[int, ...]
     y_before: np.ndarray
     y_after: np.ndarray
     guard_value: float  # guard at the located time (0 up to the root tolerance)
-    released_J: float = 0.0  # leg spring energy discarded when the foot leaves the ground
+    released_J: float = 0.0  # stored energy the reset releases (model.stored_energy)
+    mode_before: int | None = None
+    mode_after: int | None = None
+
+
+def event_text(bound: Any, name: str, leg: int) -> str:
+    """What an event that ends a run says in the message: the model's ``EVENT_TEXT`` for
+    it, else ``leg L: name`` (legs 0, 1 as L, R) or the name."""
+    if name in bound.event_text:
+        return bound.event_text[name]
+    if leg < 0:
+        return name
+    return f"leg {'LR'[leg] if leg < 2 else leg}: {name}"
 
 
 @dataclass(frozen=True)
@@ -66,13 +85,17 @@ class SimResult:
         Outcome and a human-readable reason.
     t : ndarray, shape (N,)
         Sample times (s): a uniform grid plus both sides of every event.
-    y : ndarray, shape (N, N_STATE)
-        States, indexed by :class:`fowalk.model.equations.S`.
-    contacts : ndarray of int, shape (N, 2)
-        Each leg's :class:`~fowalk.model.equations.Contact` at each sample.
+    y : ndarray, shape (N, n_state)
+        States, indexed by the model's ``State`` (the walker: :class:`fowalk.model.equations.S`).
+    contacts : ndarray of int, shape (N, k)
+        The decoded parts of the mode at each sample (``k = len(model.decode(0))``; the
+        walker: each leg's :class:`~fowalk.model.equations.Contact`, ``k = 2``).
     events : tuple of Event
         The event log.
-    params : WalkerParams
+    params : ModelParams
+        The parameters; their model is :attr:`model`.
+    modes : ndarray of int, shape (N,)
+        The mode at each sample (encoded from ``contacts`` when not given).
     """
 
     status: Outcome
@@ -81,10 +104,34 @@ class SimResult:
     y: np.ndarray
     contacts: np.ndarray
     events: tuple[Event, ...]
-    params: WalkerParams
+    params: Any
     n_steps: int = 0
     engine: str = "reference"
     extra: dict = field(default_factory=dict)
+    modes: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.modes is None and self.contacts is not None:
+            c = np.asarray(self.contacts)
+            m = self.model
+            rows = c.reshape(len(c), -1) if c.size else np.zeros((0, 1), int)
+            table = {}
+            for row in rows:
+                key = tuple(int(x) for x in row)
+                if key not in table:
+                    table[key] = _encode(m, key)
+            modes = np.array([table[tuple(int(x) for x in row)] for row in rows], np.int64)
+            object.__setattr__(self, "modes", modes)
+        for e in self.events:
+            if e.mode_before is None:
+                object.__setattr__(e, "mode_before", _encode(self.model, e.contacts_before))
+            if e.mode_after is None:
+                object.__setattr__(e, "mode_after", _encode(self.model, e.contacts_after))
+
+    @property
+    def model(self) -> Model:
+        """The model of :attr:`params` (:func:`fowalk.model.registry.model_of`)."""
+        return model_of(self.params)
 
     def events_of(self, name: str | tuple[str, ...], leg: int | None = None) -> tuple[Event, ...]:
         """The logged events named ``name`` (or any of the names in a tuple), in log order.
@@ -116,9 +163,16 @@ class SimResult:
         return self.y[-1]
 
     @property
-    def contacts_final(self) -> tuple[Contact, Contact]:
-        c = self.contacts[-1]
-        return (Contact(int(c[0])), Contact(int(c[1])))
+    def contacts_final(self) -> tuple:
+        """The decoded parts of the final mode (the walker: ``(Contact, Contact)``)."""
+        from fowalk.model.backend import bind
+
+        return bind(self.model).decoded[int(self.modes[-1])]
+
+    @property
+    def mode_final(self) -> int:
+        """The final mode."""
+        return int(self.modes[-1])
 
     @cached_property
     def derived(self) -> dict[str, np.ndarray]:
@@ -128,25 +182,42 @@ class SimResult:
         return derived_series(self.t, self.y, self.contacts, self.params.vector())
 
 
-def check_contacts(c, name: str = "contacts0") -> tuple[Contact, Contact]:
-    """``c`` as a pair of :class:`~fowalk.model.equations.Contact`, or a named ``ValueError``."""
+def _encode(model: Model, parts: Any) -> int:
+    """``model.encode(parts)`` (-1 for parts that are not a mode: a synthetic log)."""
     try:
-        cl, cr = (Contact(int(x)) for x in c)
+        return model.encode(tuple(int(x) for x in parts) if len(parts) > 1 else int(parts[0]))
     except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} = {c!r} is not valid; expected a pair of Contact values (0..3)"
-        ) from None
-    return cl, cr
+        return -1
 
 
-def start_state(
-    params: WalkerParams, y0: np.ndarray | None, contacts0
-) -> tuple[np.ndarray, tuple[Contact, Contact]]:
-    """The start of a run, as both engines take it: a copy of ``y0`` (default: standing,
-    :func:`fowalk.model.hybrid.standing_state`) checked for shape (N_STATE,), and the
-    contacts (default: the model's initial contacts, both feet down)."""
-    y = standing_state(params.vector()) if y0 is None else np.array(y0, dtype=float)
-    if y.shape != (N_STATE,):
-        raise ValueError(f"y0 has shape {y.shape}; expected ({N_STATE},)")
-    c = initial_contacts(params.model) if contacts0 is None else check_contacts(contacts0)
-    return y, (Contact(c[0]), Contact(c[1]))
+def check_contacts(c: Any, name: str = "contacts0", *, model: Model | None = None) -> int:
+    """The mode of ``c`` (an int mode or what ``model.encode`` takes: the walker's contact
+    pair), or a ``ValueError`` that names ``name`` and the valid modes. ``model``: default
+    the first built-in model (the walker)."""
+    m = _default_model() if model is None else model
+    try:
+        return m.encode(c)
+    except ValueError as exc:
+        raise ValueError(f"{name}: {exc}") from None
+
+
+def _default_model() -> Model:
+    from fowalk.model.registry import BUILTIN, get_model
+
+    return get_model(next(iter(BUILTIN)))
+
+
+def start_state(params: Any, y0: np.ndarray | None, mode0: Any) -> tuple[np.ndarray, int]:
+    """The start of a run, as both engines take it: a copy of ``y0`` (default: the state of
+    ``model.start(params)``; the walker: standing) checked for shape (n_state,), and the
+    mode (default: that of ``model.start``; the walker: both feet down), given as an int or
+    as what ``model.encode`` takes."""
+    model = model_of(params)
+    start = None
+    if y0 is None or mode0 is None:
+        start = model.start(params)
+    y = start[1].copy() if y0 is None else np.array(y0, dtype=float)
+    if y.shape != (model.n_state,):
+        raise ValueError(f"y0 has shape {y.shape}; expected ({model.n_state},)")
+    mode = start[2] if mode0 is None else check_contacts(mode0, "contacts0", model=model)
+    return y, int(mode)

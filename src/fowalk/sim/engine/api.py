@@ -21,6 +21,7 @@ import numpy as np
 from fowalk.model.equations import N_PHYS, N_STATE, Contact, S
 from fowalk.model.hybrid import initial_contacts, standing_state
 from fowalk.model.params import N_PARAMS, P, WalkerParams, preset
+from fowalk.model.registry import model_of
 from fowalk.sim.breakpoints import phase_breaks
 from fowalk.sim.engine.kernels import compiled_kernels
 from fowalk.sim.engine.tables import (
@@ -118,8 +119,8 @@ def simulate_fast(
         shape (N, 2), ``events`` a tuple of :class:`~fowalk.sim.results.Event`.
     """
     p = np.array(params.vector(), dtype=float)  # writable copy: one compiled signature
-    y, (cl, cr) = start_state(params, y0, contacts0)
-    cl, cr = int(cl), int(cr)
+    y, mode = start_state(params, y0, contacts0)
+    cl, cr = (int(c) for c in model_of(params).decode(mode))
     k = compiled_kernels()
     t_end = float(t0) + float(duration)
     res = k._k_run(p, _breaks(p), y, cl, cr, float(t0), t_end, float(rtol), float(atol),
@@ -263,7 +264,7 @@ def strides_fast(
         raise ValueError(f"y0 has shape {y.shape}; expected ({N_STATE},)")
     if int(n_strides) < 1:
         raise ValueError(f"n_strides = {n_strides!r}; expected an integer >= 1")
-    cl, cr = (int(c) for c in check_contacts(contacts0))
+    cl, cr = divmod(check_contacts(contacts0), len(Contact))
     atol = rtol if atol is None else atol
     if max_time is None:
         max_time = 3.0 * p[P.T] * (int(n_strides) + 2)
