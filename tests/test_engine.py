@@ -12,13 +12,12 @@ import numpy as np
 import pytest
 
 from fowalk.bench import walking_start
+from fowalk.model.backend import bind
 from fowalk.model.equations import N_STATE, Contact, S
-from fowalk.model.hybrid import active_guards
 from fowalk.model.params import N_PARAMS, P, preset
+from fowalk.model.registry import get_model
 from fowalk.sim import engine
 from fowalk.sim.api import simulate
-from fowalk.sim.engine.kernels import compiled_kernels
-from fowalk.sim.engine.tables import guard_tables
 from fowalk.sim.reference import simulate_reference
 from fowalk.sim.results import Outcome
 
@@ -193,21 +192,32 @@ def test_parameter_change_changes_result() -> None:
 
 
 def test_tables_follow_hybrid() -> None:
-    """The compiled guard sets and transition table are generated from fowalk.model.hybrid."""
-    from fowalk.model import hybrid
+    """The compiled guard sets and transition table, generated from the walker's model
+    declarations, are those of fowalk.model.hybrid (guards of each contact pair in the same
+    order; toe_pull listed but armed only under strict contact)."""
+    from fowalk.model import hybrid, walker
 
-    tab = guard_tables()
-    for strict in (False, True):
-        for cl in Contact:
-            for cr in Contact:
-                gs = hybrid.active_guards((cl, cr), np.zeros(N_PARAMS), strict=strict)
-                n = tab["G_N"][int(strict), cl, cr]
-                names = [engine.GUARD_NAMES[c] for c in tab["G_CODE"][int(strict), cl, cr, :n]]
-                assert names == [g.name for g in gs]
-    for m, model in enumerate(("ankle", "point-foot", "bslip")):
+    b = bind(get_model("walker"))
+    for v, model in enumerate(walker.VARIANTS):
+        cs = hybrid.leg_contacts(model)
+        for strict in (False, True):
+            for cl in cs:
+                for cr in cs:
+                    gs = hybrid.active_guards((cl, cr), np.zeros(N_PARAMS), strict=strict)
+                    m = walker.encode((cl, cr))
+                    ids = b.G_ID[v, m, : b.G_N[v, m]]
+                    names = [b.names[g] for g in ids if strict or b.names[g] != "toe_pull"]
+                    assert names == [g.name for g in gs]
+        n_entries = 0
         for (c, ev), (nxt, _) in hybrid.TRANSITIONS[model].items():
-            assert tab["TR_NEXT"][m, c, engine.GUARD_NAMES.index(ev)] == nxt
-        assert (tab["TR_NEXT"][m] >= 0).sum() == len(hybrid.TRANSITIONS[model])
+            for other in cs:
+                m = walker.encode((c, other))
+                (g,) = [
+                    g for g in b.G_ID[v, m, : b.G_N[v, m]] if b.names[g] == ev and b.legs[g] == 0
+                ]
+                assert b.TR_NEXT[v, m, g] == walker.encode((nxt, other))
+                n_entries += 1
+        assert (b.TR_NEXT[v] >= 0).sum() == 2 * n_entries  # each entry for either leg
 
 
 def test_input_errors() -> None:
@@ -221,32 +231,31 @@ def test_input_errors() -> None:
 
 
 def test_guard_values_from_one_stance_leg() -> None:
-    """The engine's guard values (one stance_leg per leg) equal the guard functions."""
-    k = compiled_kernels()
+    """The engine's guard values (the walker's guard_values hook: one stance_leg per leg)
+    equal the compiled guard functions exactly and the python ones to rounding."""
+    from fowalk.model import walker
+
+    k = bind(get_model("walker"), "numba")
+    py = bind(get_model("walker"), "python")
     rng = np.random.default_rng(1)
     p0, y0, _, _ = start("case2")
     for strict in (0.0, 1.0):
         pv = p0.vector().copy()
         pv[P.STRICT] = strict
         pv[P.STRICT_TOL] = 3.0
-        for cl in Contact:
-            for cr in Contact:
-                gs = active_guards((cl, cr), pv, strict=bool(strict))
-                code = np.array([engine.GUARD_NAMES.index(g.name) for g in gs], np.int64)
-                leg = np.array([g.leg for g in gs], np.int64)
+        for v in range(len(walker.VARIANTS)):
+            for m in range(len(walker.Mode)):
+                gids = np.ascontiguousarray(k.G_ID[v, m, : k.G_N[v, m]])
                 for _ in range(5):
                     y = y0.copy()
                     y[:10] += rng.normal(0.0, 0.05, 10)
                     t = 0.3 + rng.uniform(0.0, 1.2)
                     out = np.full(8, np.nan)
-                    k._k_guard_vals(t, y, pv, int(cl), int(cr), len(gs), code, leg, out)
-                    one = [
-                        k._k_guard(c, g, int(cl), int(cr), t, y, pv)
-                        for c, g in zip(code, leg, strict=True)
-                    ]
-                    ref = [g(t, y, pv) for g in gs]  # the python backend (hybrid.Guard)
-                    assert out[: len(gs)].tolist() == one
-                    np.testing.assert_allclose(out[: len(gs)], ref, rtol=1e-12, atol=1e-9)
+                    k.guard_values(t, y, pv, m, len(gids), gids, out)
+                    one = [k.guard_value(g, t, y, pv, m) for g in gids]
+                    ref = [py.guard_value(g, t, y, pv, m) for g in gids]  # the python backend
+                    assert out[: len(gids)].tolist() == one
+                    np.testing.assert_allclose(out[: len(gids)], ref, rtol=1e-12, atol=1e-9)
 
 
 def test_standing_start_lets_go_at_once() -> None:

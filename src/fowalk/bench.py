@@ -1,13 +1,12 @@
 """Benchmark of the compiled engine against the reference engine (``fowalk bench``).
 
-:func:`bench_engine` measures, in one run and for one preset and tolerance, the reference
-engine's and the fast engine's wall time per stride, their ratio, the batch throughput on
-all cores and the largest difference between the two engines' states.
+:func:`bench_engine` measures, in one run and for one preset of any model and tolerance, the
+reference engine's and the fast engine's wall time per stride, their ratio, the batch
+throughput on all cores and the largest difference between the two engines' states.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import platform
@@ -16,45 +15,30 @@ from typing import Any
 
 import numpy as np
 
-from fowalk.model.equations import N_STATE, Contact, S
-from fowalk.model.params import WalkerParams, preset
+from fowalk.model.backend import bind
+from fowalk.model.registry import model_of
+from fowalk.model.registry import preset as get_preset
 
-__all__ = ["ON_GAIT", "bench_engine", "machine_info", "walking_start"]
-
-#: Overrides of the presets' standing start-up for a run that starts on the gait (the
-#: mid-stride initial condition), as prescribed next to ``params._STARTUP``: no clock
-#: phase offset, the desired speed at its target from t = 0 and no start-up gain schedule
-#: (it would end at t = 0 anyway).
-ON_GAIT: dict[str, Any] = dict(
-    clock_phase0=0.0,
-    startup_speed_mps=1.2,
-    startup_hold_s=0.0,
-    startup_ramp_s=0.0,
-    startup_profiles="own",
-)
+__all__ = ["bench_engine", "machine_info", "walking_start"]
 
 
-def walking_start(name: str) -> tuple[WalkerParams, np.ndarray, tuple[int, int], float]:
-    """A walking initial condition ``(params, y0, contacts0, t0)`` for preset ``name``.
+def walking_start(name: str) -> tuple[Any, np.ndarray, tuple[int, ...], float]:
+    """A walking initial condition ``(params, y0, contacts0, t0)`` for preset ``name`` of
+    any built-in model (``contacts0``: the decoded parts of the start mode).
 
-    Ankle presets and point-foot: mid-stride with the left foot flat and the start-up
-    overrides :data:`ON_GAIT` (case2 walks periodically at 1.195 m/s from it). bslip:
-    single support at mid-stance, ``Y = 0.99`` m, ``vx = 1.1`` m/s.
+    The model's ``walking_start(params)`` if it declares one (the walker: mid-stride with
+    the on-gait start-up, or mid-stance for the bslip, :func:`fowalk.model.walker.walking_start`),
+    else its ``start(params)``.
     """
-    p = preset(name)
-    if p.model != "bslip":
-        p = dataclasses.replace(p, **ON_GAIT)
-    y0 = np.zeros(N_STATE)
-    if p.model == "bslip":
-        y0[S.Y] = 0.99
-        y0[S.VX] = 1.1
-        return p, y0, (int(Contact.STANCE), int(Contact.SWING)), 0.0
-    y0[S.Y] = 0.95
-    y0[S.VX] = 1.15
-    y0[S.R_TAU] = 0.1
-    y0[S.R_ANGLE0] = -0.3
-    c = Contact.FLAT if p.model == "ankle" else Contact.STANCE
-    return p, y0, (int(c), int(Contact.SWING)), 0.25 * p.stride_time_s
+    params = get_preset(name)
+    model = model_of(params)
+    fn = getattr(model.module, "walking_start", None)
+    if fn is not None:
+        p, t0, y0, m0 = fn(params)
+    else:
+        p = params
+        t0, y0, m0 = model.start(params)
+    return p, np.asarray(y0, dtype=float), model.decode(m0), float(t0)
 
 
 def machine_info() -> dict[str, Any]:
@@ -78,22 +62,46 @@ def machine_info() -> dict[str, Any]:
     }
 
 
-def _agreement(fast: Any, ref: Any) -> tuple[bool, float, float]:
-    """Whether two runs log the same events (leg, name), and the largest differences of X, Y,
-    VX, VY (m, m/s) over the event states after the reset and the final state, and of the
-    event times (s); only the final state when the event logs differ."""
+def _agreement(fast: Any, ref: Any, n: int) -> tuple[bool, float, float]:
+    """Whether two runs log the same events (leg, name), and the largest differences of the
+    first ``n`` state entries (the walker: X, Y, VX, VY, m and m/s) over the event states
+    after the reset and the final state, and of the event times (s); only the final state
+    when the event logs differ."""
     same = [(e.leg, e.name) for e in fast.events] == [(e.leg, e.name) for e in ref.events]
-    dy = [np.abs(fast.y_final[:4] - ref.y_final[:4]).max()]
+    dy = [np.abs(fast.y_final[:n] - ref.y_final[:n]).max()]
     dt = [0.0]
     if same:
         for a, b in zip(fast.events, ref.events, strict=True):
-            dy.append(np.abs(a.y_after[:4] - b.y_after[:4]).max())
+            dy.append(np.abs(a.y_after[:n] - b.y_after[:n]).max())
             dt.append(abs(a.t - b.t))
     return same, float(max(dy)), float(max(dt))
 
 
+def _n_compared(model: Any) -> int:
+    """State entries the agreement compares: the first four (the walker: its mass position
+    and velocity X, Y, VX, VY), or every dynamic entry (``N_DYN``, else ``N_ERR``) if a
+    model has fewer."""
+    return min(4, int(getattr(model.module, "N_DYN", model.n_err)))
+
+
+def _perturbed(model: Any, y: np.ndarray, n_batch: int, seed: int) -> np.ndarray:
+    """``n_batch`` seeded perturbations of ``y``: the model's ``BENCH_PERTURB`` (standard
+    deviation by state entry; the walker: VX 0.02 m/s, Y 0.002 m), else 1e-3 (1 + |y_i|)
+    on each coordinate of the model's first section."""
+    rng = np.random.default_rng(seed)
+    ys = np.tile(y, (n_batch, 1))
+    spec = getattr(model.module, "BENCH_PERTURB", None)
+    if spec is None:
+        sec = next(iter(model.sections.values()))
+        coords = getattr(sec, "coords", ())
+        spec = {c: 1e-3 * (1.0 + abs(y[model.state[c]])) for c in coords}
+    for name, sd in spec.items():
+        ys[:, model.state[name]] += rng.normal(0.0, sd, n_batch)
+    return ys
+
+
 def _time_batch(
-    p: WalkerParams,
+    p: Any,
     sec: Any,
     n_batch: int,
     strides: int,
@@ -103,21 +111,20 @@ def _time_batch(
     rtol: float,
     max_step: float,
     repeats: int,
+    T: float,
 ) -> tuple[list[float], list[float], float, Any]:
     """Time :func:`~fowalk.sim.engine.simulate_batch` on ``n_jobs`` threads and on one.
 
-    The batch: ``n_batch`` perturbed copies (seeded) of the state just after the first left
-    touchdown of the section run ``sec``. Returns the wall times (s) of the repeats on
-    ``n_jobs`` threads and on one, the strides actually simulated (falls end early) and the
-    last batch result.
+    The batch: ``n_batch`` perturbed copies (seeded, :func:`_perturbed`) of the state just
+    after the first stride event (the walker: left touchdown) of the section run ``sec``.
+    Returns the wall times (s) of the repeats on ``n_jobs`` threads and on one, the strides
+    actually simulated (falls end early; ``T`` s of simulated time each) and the last
+    batch result.
     """
     from fowalk.sim import engine
 
-    rng = np.random.default_rng(seed)
-    ys = np.tile(sec.section_states[1], (n_batch, 1))
-    ys[:, S.VX] += rng.normal(0.0, 0.02, n_batch)
-    ys[:, S.Y] += rng.normal(0.0, 0.002, n_batch)
-    c_sec = tuple(int(c) for c in sec.section_contacts[1])
+    ys = _perturbed(model_of(p), sec.section_states[1], n_batch, seed)
+    c_sec = int(sec.section_modes[1])
     t_sec = float(sec.section_times[1])
 
     def timed(jobs: int) -> tuple[list[float], Any]:
@@ -130,7 +137,7 @@ def _time_batch(
         return runs, res
 
     runs, batch = timed(n_jobs)
-    done = np.nansum(batch.stride_times) / p.stride_time_s
+    done = np.nansum(batch.stride_times) / T
     runs1, _ = timed(1)  # the same batch on one thread: the parallel speed-up obtained
     return runs, runs1, done, batch
 
@@ -152,7 +159,8 @@ def bench_engine(
     Parameters
     ----------
     preset : str
-        Preset name (:func:`fowalk.model.params.preset`); the start is :func:`walking_start`.
+        Preset name of any built-in model (:func:`fowalk.model.registry.preset`); the start
+        is :func:`walking_start`.
     rtol : float
         Relative and absolute tolerance of both engines.
     n_batch : int
@@ -193,7 +201,9 @@ def bench_engine(
 
     Notes
     -----
-    A stride is one clock period ``T`` of simulated time: seconds per stride = wall time /
+    A stride is one Zeno window of simulated time (the model's ``zeno_period`` hook; the
+    walker: one clock period ``T``), or, for a model without the hook, the mean time
+    between the reference run's stride events: seconds per stride = wall time /
     (simulated time / T), for both engines on the same run.
     """
     from fowalk.sim import engine
@@ -201,13 +211,20 @@ def bench_engine(
     from fowalk.sim.reference import simulate_reference
 
     p, y0, c0, t0 = walking_start(preset)
-    T = p.stride_time_s
+    model = model_of(p)
+    pv = p.vector()
+    T = float(bind(model).zeno_period(pv)) if "zeno_period" in model.hooks else None
+    if T is None:  # the mean stride time of a short reference run
+        probe = simulate_reference(p, y0, c0, t0=t0, duration=60.0, max_strides=3, rtol=rtol,
+                                   atol=rtol, max_step=max_step)  # fmt: skip
+        ts = probe.event_times(model.stride_event, leg=model.stride_leg)
+        T = float(np.diff(ts).mean()) if len(ts) > 1 else 1.0
     kw = dict(t0=t0, duration=60.0 * T, max_strides=strides, rtol=rtol, atol=rtol,
               max_step=max_step)  # fmt: skip
 
     compiled = compiled_kernels.cache_info().currsize > 0
     t = time.perf_counter()
-    engine.compile_engine()
+    engine.compile_engine(params=p)
     compile_s = 0.0 if compiled else time.perf_counter() - t
 
     ref_runs = []
@@ -225,25 +242,25 @@ def bench_engine(
         fast_wall = min(fast_wall, time.perf_counter() - t)
     n_fast = (fast.t[-1] - t0) / T
 
-    pv = p.vector()
     sec_wall = math.inf
     for _ in range(repeats):
         t = time.perf_counter()
-        sec = engine.strides_fast(pv, p.model, y0, c0, t0, strides + 1, rtol=rtol,
+        sec = engine.strides_fast(p, None, y0, c0, t0, strides + 1, rtol=rtol,
                                   max_step=max_step)  # fmt: skip
         sec_wall = min(sec_wall, time.perf_counter() - t)
     n_sec = (sec.section_times[-1] - t0) / T
 
-    same, max_dy, max_dt = _agreement(fast, ref)
+    same, max_dy, max_dt = _agreement(fast, ref, _n_compared(model))
 
     batch_runs, batch1_runs, done, batch = _time_batch(p, sec, n_batch, strides, n_jobs=n_jobs,
                                                        seed=seed, rtol=rtol, max_step=max_step,
-                                                       repeats=slow_repeats)  # fmt: skip
+                                                       repeats=slow_repeats, T=T)  # fmt: skip
     batch_wall = min(batch_runs)
     batch1_wall = min(batch1_runs)
 
     out: dict[str, Any] = {
         "preset": preset,
+        "model": model.name,
         "rtol": rtol,
         "strides": strides,
         "max_step": max_step,

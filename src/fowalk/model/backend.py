@@ -554,7 +554,6 @@ def _decoded(model: Any, n_modes: int) -> tuple[tuple, Any]:
     return tuple(rows), np.array([[int(c) for c in r] for r in rows], np.int64).reshape(-1, k)
 
 
-@cache
 def bind(model: Any, backend: str = "python") -> types.SimpleNamespace:
     """The functions and tables through which the engines run ``model``.
 
@@ -592,6 +591,11 @@ def bind(model: Any, backend: str = "python") -> types.SimpleNamespace:
         A function of the model does not compile for ``backend`` or fails on the model's
         start state (the message names the function and gives the compiler's message).
     """
+    return _bind(model, backend)
+
+
+@cache
+def _bind(model: Any, backend: str) -> types.SimpleNamespace:
     from fowalk.model.interface import ModelError
 
     mod = model.module
@@ -776,8 +780,11 @@ def _numba_dispatch(model: Any, ns: dict, guards: tuple, g_fns: list, a_fns: lis
                              f"numba: {msg}") from None  # fmt: skip
     with numba_caching(key) as cached:
         jit = numba.njit(cache=cached, error_model="numpy", boundscheck=False, _nrt=False)
-        ns["guard_value"] = jit(disp.guard_value)
-        ns["guard_armed"] = jit(disp.guard_armed)
-        ns["reset_into"] = jit(disp.reset_into)
-        ns.setdefault("guard_values", jit(disp.guard_values_default))
+        for fname in ("guard_value", "guard_armed", "reset_into", "guard_values_default"):
+            # the jitted function replaces its plain twin in the module, so the default
+            # guard_values calls the compiled guard_value
+            setattr(disp, fname, jit(getattr(disp, fname)))
+            ns[fname] = getattr(disp, fname)
+        ns.setdefault("guard_values", ns.pop("guard_values_default"))
+        ns.pop("guard_values_default", None)
     ns["guard_fns"], ns["armed_fns"], ns["reset_fns"] = tuple(g_fns), tuple(a_fns), tuple(r_fns)

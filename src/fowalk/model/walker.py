@@ -53,6 +53,9 @@ Params = WalkerParams
 PRESETS = {name: make() for name, make in _PRESET_FACTORIES.items()}
 State = eq.S
 N_ERR = len(eq.S)  # the ledger quadratures too, as the reference engine always did
+#: The dynamic entries of the state (mass position and velocity, both legs' slots): the
+#: ledger quadratures W_*/IMP_* after them never feed back into the field, guards or resets.
+N_DYN = eq.N_PHYS
 VARIANTS = MODELS
 VARIANT_PARAM = int(P.MODEL)
 STRIDE_EVENT = "touchdown"
@@ -286,6 +289,48 @@ def guard_values(t, y, p, mode, n, gids, out):
                 out[j] = p[P.LMAX] - r[I_L]
 
 
+# ---------------------------------------------------------------------------------------
+# The walking start of the benchmark and the engine tests (fowalk.bench)
+# ---------------------------------------------------------------------------------------
+#: Overrides of the presets' standing start-up for a run that starts on the gait (the
+#: mid-stride initial condition), as prescribed next to ``params._STARTUP``: no clock
+#: phase offset, the desired speed at its target from t = 0 and no start-up gain schedule
+#: (it would end at t = 0 anyway).
+ON_GAIT = dict(
+    clock_phase0=0.0,
+    startup_speed_mps=1.2,
+    startup_hold_s=0.0,
+    startup_ramp_s=0.0,
+    startup_profiles="own",
+)
+#: Seeded perturbations (standard deviations by state entry, m/s and m) of the benchmark's
+#: batch around the state after the first stride event.
+BENCH_PERTURB = {"VX": 0.02, "Y": 0.002}
+
+
+def walking_start(params) -> tuple:
+    """A walking initial condition ``(params, t0, y0, mode0)`` of ``params``' variant.
+
+    Ankle and point-foot: mid-stride with the left foot flat (point stance) and the start-up
+    overrides :data:`ON_GAIT` (case2 walks periodically at 1.195 m/s from it). bslip
+    (no clock): single support at mid-stance, ``Y = 0.99`` m, ``vx = 1.1`` m/s.
+    """
+    import dataclasses
+
+    y0 = np.zeros(len(eq.S))
+    if params.model == "bslip":
+        y0[eq.S.Y] = 0.99
+        y0[eq.S.VX] = 1.1
+        return params, 0.0, y0, encode((STANCE, SWING))
+    p = dataclasses.replace(params, **ON_GAIT)
+    y0[eq.S.Y] = 0.95
+    y0[eq.S.VX] = 1.15
+    y0[eq.S.R_TAU] = 0.1
+    y0[eq.S.R_ANGLE0] = -0.3
+    c = FLAT if p.model == "ankle" else STANCE
+    return p, 0.25 * p.stride_time_s, y0, encode((c, SWING))
+
+
 _ALL_GUARDS = ordered_guards(GUARDS, Mode, VARIANTS)
 _GV_FIELD = np.array([_GV_OF[g.fn] for g in _ALL_GUARDS], np.int64)
 _GV_LEG = np.array([g.leg for g in _ALL_GUARDS], np.int64)
@@ -293,4 +338,4 @@ _GV_LEG = np.array([g.leg for g in _ALL_GUARDS], np.int64)
 __all__ = ["EVENT_TEXT", "GUARDS", "NAME", "PRESETS", "SECTIONS", "SWITCH_NAME", "TRANSITIONS",
            "Mode", "breaks", "decode", "encode", "flow", "guard_values", "max_events",
            "next_break", "phase_breaks", "start", "stored_energy", "switch_before",
-           "switch_time", "zeno_period"]  # fmt: skip
+           "switch_time", "walking_start", "zeno_period"]  # fmt: skip

@@ -195,6 +195,8 @@ def check_contacts(c: Any, name: str = "contacts0", *, model: Model | None = Non
     pair), or a ``ValueError`` that names ``name`` and the valid modes. ``model``: default
     the first built-in model (the walker)."""
     m = _default_model() if model is None else model
+    if getattr(m.module, "encode", None) is None and isinstance(c, tuple | list) and len(c) == 1:
+        c = c[0]  # the parts of a mode that is its own only part, ``(mode,)``
     try:
         return m.encode(c)
     except ValueError as exc:

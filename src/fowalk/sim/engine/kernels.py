@@ -1,11 +1,13 @@
 """The numba kernels of the compiled engine (plain Python source, compiled on first use).
 
-The kernels are written as plain Python against module-level names: the model equations
-(``rhs``, the guards, the resets), the guard and transition tables and the DOP853 tableau.
-:func:`compiled_kernels` copies every kernel with those names rebound (the equations built
-by ``backend.build``, the tables of :mod:`fowalk.sim.engine.tables`) and wraps it in
-``numba.njit``; the placeholders below make the source importable without numba and runnable
-by the interpreter (``compiled_kernels("python")``, for debugging).
+The kernels are written as plain Python against module-level names: the bound model
+(``flow``, the guard, arming and reset dispatch over global ids, the hooks), its integer
+tables and the DOP853 tableau. :func:`compiled_kernels` copies every kernel with those names
+rebound to one model (:func:`fowalk.model.backend.bind` with the numba backend, the tables of
+the same binding) and wraps it in ``numba.njit``; the placeholders below make the source
+importable without numba and runnable by the interpreter (``compiled_kernels(model,
+"python")``, for debugging). Nothing here knows a model: a mode is an int, a guard a global
+id, the transition table ``TR_NEXT``/``TR_RESET[variant, mode, gid]``.
 
 The kernels mirror the reference engine (:class:`fowalk.sim.reference.ReferenceRun`) helper
 for helper: ``_k_record`` is ``ReferenceRun.record``, ``_k_record_grid`` is
@@ -16,10 +18,10 @@ for helper: ``_k_record`` is ``ReferenceRun.record``, ``_k_record_grid`` is
 ``integrate_segment`` and ``handle_events``. What only the kernel has: the integrator (a
 port of scipy's DOP853 and brentq) and the cubic Hermite screen of the guard check points.
 
-The compiled code is cached on disk (:func:`fowalk.model.backend.numba_caching`) in a
-directory keyed by a hash of every module of fowalk, this one and the tables included, so
-an edit of the equations, of the tables' source (:mod:`fowalk.model.hybrid`) or of a kernel
-never loads stale code.
+The compiled code of a model is cached on disk (:func:`fowalk.model.backend.numba_caching`)
+in the model's own directory under one keyed by a hash of every module of fowalk
+(:func:`fowalk.model.backend.model_cache_dir`), so an edit of the model, of a kernel or of
+the tables' source never loads stale code, and one model's code is never served to another.
 """
 
 from __future__ import annotations
@@ -32,39 +34,20 @@ from typing import Any
 
 import numpy as np
 
-from fowalk.model.equations import N_STATE, SWING, TOE, S
-from fowalk.model.params import P
+from fowalk.model.backend import K_FELL, K_NONPHYSICAL, K_TRANSITION
 from fowalk.sim.engine.tables import (
-    G_FLOOR,
-    G_HEEL_OFF,
-    G_LIFTOFF,
-    G_OVEREXT,
-    G_STARTUP_SWITCH,
-    G_TOE_OFF,
-    G_TOE_PULL,
-    G_TOUCHDOWN,
-    I_F,
-    I_F_HEEL,
-    I_F_TOE,
-    I_L,
-    K_FELL,
-    K_NONPHYSICAL,
-    K_TRANSITION,
     R_END,
     R_GUARD,
     R_SOLVER,
     R_STRIDES,
     R_ZENO_CHAIN,
     R_ZENO_EVENTS,
-    RS_HEEL_OFF,
-    RS_TOUCHDOWN,
     ST_FELL,
     ST_NONPHYSICAL,
     ST_OK,
     ST_SOLVER,
     ST_ZENO,
     dop853_tableau,
-    guard_tables,
 )
 from fowalk.sim.results import EVENT_TIME_TOL, ZERO_GUARD_TOL
 
@@ -76,146 +59,53 @@ MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
 ERR_EXP = -1.0 / 8.0
 
-# Placeholders rebound at compile time (see compiled_kernels); they make the kernel source
-# importable and runnable in plain Python for debugging (``compiled_kernels("python")``).
-rhs = touchdown = touchdown_armed = heel_off = toe_off = liftoff = toe_pull = stance_leg = None
-mass_height = overextension = swing_duration = spring_energy = None
-reset_touchdown = reset_heel_off = reset_liftoff = None
-G_N = G_CODE = G_LEG = G_KIND = G_CHAIN = TR_NEXT = TR_RESET = None
+# Placeholders rebound at compile time (see compiled_kernels): the bound model, its tables
+# and sizes, the DOP853 tableau. They make the kernel source importable and runnable in
+# plain Python for debugging (``compiled_kernels(model, "python")``).
+flow = guard_value = guard_armed = reset_into = guard_values = next_break = None
+stored_energy = zeno_period = max_events_of = switch_time = switch_before = None
+G_N = G_ID = G_LEG = G_KIND = G_CHAIN = G_ARMED = IN_MODE = TR_NEXT = TR_RESET = None
+IS_STRIDE = None
+N_STATE = NG = N_GUARDS = VARIANT_PARAM = 0
 DA = DB = DC = DE3 = DE5 = DD = None
 
 
-def _k_f(t, y, p, cl, cr, out):
-    r = rhs(t, y, p, cl, cr)
+def _k_f(t, y, p, mode, out):
+    r = flow(t, y, p, mode)
     for i in range(N_STATE):
         out[i] = r[i]
 
 
-def _k_f_row(t, y, p, cl, cr, K, s):
+def _k_f_row(t, y, p, mode, K, s):
     """``_k_f`` into row ``s`` of ``K`` (no array view is made: no reference counting)."""
-    r = rhs(t, y, p, cl, cr)
+    r = flow(t, y, p, mode)
     for i in range(N_STATE):
         K[s, i] = r[i]
 
 
-def _k_guard(code, leg, cl, cr, t, y, p):
-    """Value of guard ``code`` of ``leg`` (the functions hybrid.active_guards binds)."""
-    if code == G_FLOOR:
-        return mass_height(t, y, p)
-    if code == G_TOUCHDOWN:
-        return touchdown(t, y, p, leg)
-    if code == G_HEEL_OFF:
-        return heel_off(t, y, p, leg)
-    if code == G_TOE_PULL:
-        return toe_pull(t, y, p, leg)
-    if code == G_TOE_OFF:
-        return toe_off(t, y, p, leg)
-    if code == G_LIFTOFF:
-        return liftoff(t, y, p, leg)
-    c = cl if leg == 0 else cr
-    return overextension(t, y, p, leg, c)
-
-
-def _k_guard_vals(t, y, p, cl, cr, n_a, a_code, a_leg, out):
-    """Values of the guards ``a_code[:n_a]`` (legs ``a_leg``) at ``(t, y)`` into ``out``.
-
-    The same numbers as ``_k_guard`` guard by guard, but every stance leg is evaluated
-    once: the force and length guards of :mod:`fowalk.model.equations` are single fields of
-    ``stance_leg`` (``heel_off = F_heel``, ``toe_off = F_toe``, ``toe_pull = F_toe +
-    STRICT_TOL``, ``liftoff = F``, ``overextension = LMAX - L``), read here from one call
-    with the field indices of ``equations.STANCE_FIELDS``. ``tests/test_engine.py`` checks
-    that the values equal the guard functions exactly.
-    """
-    for j in range(n_a):
-        if a_code[j] == G_FLOOR:
-            out[j] = mass_height(t, y, p)
-        elif a_code[j] == G_TOUCHDOWN:
-            out[j] = touchdown(t, y, p, a_leg[j])
-    for leg in range(2):
-        c = cl if leg == 0 else cr
-        if c == SWING:
-            continue
-        r = stance_leg(t, y, p, leg, c)
-        for j in range(n_a):
-            if a_leg[j] != leg:
-                continue
-            code = a_code[j]
-            if code == G_HEEL_OFF:
-                out[j] = r[I_F_HEEL]
-            elif code == G_TOE_PULL:
-                out[j] = r[I_F_TOE] + p[P.STRICT_TOL]
-            elif code == G_TOE_OFF:
-                out[j] = r[I_F_TOE]
-            elif code == G_LIFTOFF:
-                out[j] = r[I_F]
-            elif code == G_OVEREXT:
-                out[j] = p[P.LMAX] - r[I_L]
-
-
-def _k_chained(t, y, p, strict, cl, cr, pc, pl, pk, pv):
+def _k_chained(t, y, p, variant, mode, pc, pl, pk, pv):
     """Guards that fire at once at ``(t, y)`` (after a reset, and at the start of a run).
 
     A unilateral-force guard (``chain``) that is already clearly negative: the contact
-    cannot hold. Under strict contact a ``toe_pull`` guard (kind nonphysical) already
-    clearly negative ends the run. Fills the pending lists in guard order; returns their
-    length.
+    cannot hold. An armed guard of kind nonphysical already clearly negative ends the run
+    (the walker: a pulling toe under strict contact). Fills the pending lists in guard
+    order; returns their length.
     """
     n_p = 0
-    for i in range(G_N[strict, cl, cr]):
-        kind = G_KIND[strict, cl, cr, i]
-        if G_CHAIN[strict, cl, cr, i] != 0 or kind == K_NONPHYSICAL:
-            code = G_CODE[strict, cl, cr, i]
-            leg = G_LEG[strict, cl, cr, i]
-            gv = _k_guard(code, leg, cl, cr, t, y, p)
+    for i in range(G_N[variant, mode]):
+        kind = G_KIND[variant, mode, i]
+        if G_CHAIN[variant, mode, i] != 0 or kind == K_NONPHYSICAL:
+            g = G_ID[variant, mode, i]
+            if G_ARMED[variant, mode, i] != 0 and not guard_armed(g, t, y, p):
+                continue
+            gv = guard_value(g, t, y, p, mode)
             if gv < -ZERO_GUARD_TOL:
-                pc[n_p] = code
-                pl[n_p] = leg
+                pc[n_p] = g
+                pl[n_p] = G_LEG[variant, mode, i]
                 pk[n_p] = kind
                 pv[n_p] = gv
                 n_p += 1
     return n_p
-
-
-def _k_armed(code, leg, t, y, p):
-    """Whether a guard is armed (``reference._armed``): only touchdown guards have an
-    arming condition."""
-    if code != G_TOUCHDOWN:
-        return True
-    return touchdown_armed(t, y, p, leg) > 0.5
-
-
-def _k_next_break(t, y, cl, cr, p, breaks):
-    """:func:`fowalk.sim.breakpoints.next_breakpoint`, operation for operation."""
-    T = p[P.T]
-    best = np.inf
-    for leg in range(2):
-        s = t / T + p[P.PHASE0] + 0.5 * leg
-        s -= math.floor(s)
-        for b in breaks:
-            dt = ((b - s) % 1.0) * T
-            if dt <= 1e-12 * max(1.0, t):
-                dt += T
-            best = min(best, t + dt)
-        c = cl if leg == 0 else cr
-        tau = y[S.L_TAU + 3 * leg]
-        if c == TOE:
-            dt = p[P.T_PO] - tau
-            if dt > 1e-12:
-                best = min(best, t + dt)
-        elif c == SWING:
-            dt = p[P.ARM_DELAY] - tau
-            if dt > 1e-12:
-                best = min(best, t + dt)
-            dt = swing_duration(t, y, p, leg) - tau
-            if dt > 1e-12:
-                best = min(best, t + dt)
-    tb = p[P.V_HOLD]
-    if tb > t + 1e-12:
-        best = min(best, tb)
-    tb = p[P.V_HOLD] + p[P.V_RAMP]
-    if tb > t + 1e-12:
-        best = min(best, tb)
-    return best
 
 
 def _k_rms(a):
@@ -225,7 +115,7 @@ def _k_rms(a):
     return math.sqrt(s) / math.sqrt(a.shape[0])
 
 
-def _k_initial_step(t0, y0, f0, t_bound, max_step, rtol, atol, p, cl, cr, work, n_err):
+def _k_initial_step(t0, y0, f0, t_bound, max_step, rtol, atol, p, mode, work, n_err):
     """scipy.integrate._ivp.common.select_initial_step for DOP853 (order 7); components
     ``>= n_err`` have an infinite atol (left out of the norms, see ``_k_step``)."""
     n = y0.shape[0]
@@ -251,7 +141,7 @@ def _k_initial_step(t0, y0, f0, t_bound, max_step, rtol, atol, p, cl, cr, work, 
     h0 = min(h0, interval)
     for i in range(n):
         y1[i] = y0[i] + h0 * f0[i]
-    _k_f(t0 + h0, y1, p, cl, cr, f1)
+    _k_f(t0 + h0, y1, p, mode, f1)
     for i in range(n):
         tmp[i] = (f1[i] - f0[i]) / sc[i]
     d2 = _k_rms(tmp) / h0
@@ -262,7 +152,7 @@ def _k_initial_step(t0, y0, f0, t_bound, max_step, rtol, atol, p, cl, cr, work, 
     return min(100 * h0, h1, interval, max_step)
 
 
-def _k_stages(t, y, h, p, cl, cr, K, tmp, s0, s1):
+def _k_stages(t, y, h, p, mode, K, tmp, s0, s1):
     """Runge-Kutta stages ``s0 .. s1 - 1`` of a DOP853 step of size ``h`` from ``(t, y)``
     into the rows of ``K`` (rows below ``s0`` already filled); skips the tableau's zeros."""
     n = y.shape[0]
@@ -274,10 +164,10 @@ def _k_stages(t, y, h, p, cl, cr, K, tmp, s0, s1):
             if a != 0.0:
                 for i in range(n):
                     tmp[i] += a * K[j, i]
-        _k_f_row(t + DC[s] * h, tmp, p, cl, cr, K, s)
+        _k_f_row(t + DC[s] * h, tmp, p, mode, K, s)
 
 
-def _k_step(t, y, f, h_abs, t_bound, rtol, atol, max_step, p, cl, cr, K, y_new, tmp, acc,
+def _k_step(t, y, f, h_abs, t_bound, rtol, atol, max_step, p, mode, K, y_new, tmp, acc,
             n_err):  # fmt: skip
     """One accepted DOP853 step (scipy's RungeKutta._step_impl and DOP853 error norm).
 
@@ -304,7 +194,7 @@ def _k_step(t, y, f, h_abs, t_bound, rtol, atol, max_step, p, cl, cr, K, y_new, 
         h_abs = abs(h)
         for i in range(n):
             K[0, i] = f[i]
-        _k_stages(t, y, h, p, cl, cr, K, tmp, 1, 12)
+        _k_stages(t, y, h, p, mode, K, tmp, 1, 12)
         for i in range(n):
             y_new[i] = y[i]
         for j in range(12):
@@ -312,7 +202,7 @@ def _k_step(t, y, f, h_abs, t_bound, rtol, atol, max_step, p, cl, cr, K, y_new, 
             if a != 0.0:
                 for i in range(n):
                     y_new[i] += a * K[j, i]
-        _k_f_row(t + h, y_new, p, cl, cr, K, 12)
+        _k_f_row(t + h, y_new, p, mode, K, 12)
         for i in range(n):
             acc[0, i] = 0.0
             acc[1, i] = 0.0
@@ -346,10 +236,10 @@ def _k_step(t, y, f, h_abs, t_bound, rtol, atol, max_step, p, cl, cr, K, y_new, 
         rejected = True
 
 
-def _k_dense_prep(t_old, y_old, y, h, p, cl, cr, K, F, tmp):
+def _k_dense_prep(t_old, y_old, y, h, p, mode, K, F, tmp):
     """DOP853 dense output coefficients ``F`` (7 rows) of the last step (3 extra stages)."""
     n = y.shape[0]
-    _k_stages(t_old, y_old, h, p, cl, cr, K, tmp, 13, 16)
+    _k_stages(t_old, y_old, h, p, mode, K, tmp, 13, 16)
     for i in range(n):
         dy = y[i] - y_old[i]
         F[0, i] = dy
@@ -397,28 +287,28 @@ def _k_hermite(y_old, K, y_new, h, out):
             out[k, i] = h00 * y_old[i] + h10 * K[0, i] + h01 * y_new[i] + h11 * K[12, i]
 
 
-def _k_dense_checks(t_old, y_old, y_new, h, p, cl, cr, K, F, tmp, tg, yg):
+def _k_dense_checks(t_old, y_old, y_new, h, p, mode, K, F, tmp, tg, yg):
     """Build the step's dense output ``F`` and evaluate it at the interior check points
     ``tg[1:4]`` into ``yg[1:4]``. (The row views are made here, in a kernel without
     reference counting, rather than in ``_k_run``.)"""
-    _k_dense_prep(t_old, y_old, y_new, h, p, cl, cr, K, F, tmp)
+    _k_dense_prep(t_old, y_old, y_new, h, p, mode, K, F, tmp)
     for k in range(1, 4):
         _k_dense(F, y_old, t_old, h, tg[k], yg[k])
 
 
-def _k_check_vals(tg, yg, p, cl, cr, n_a, a_code, a_leg, gk, k0, k1):
+def _k_check_vals(tg, yg, p, mode, n_a, a_gid, gk, k0, k1):
     """Guard values at the check points ``k0 .. k1 - 1`` (``tg[k]``, ``yg[k]``) into
-    ``gk[k]``."""
+    ``gk[k]`` (the model's ``guard_values`` hook, or each guard in turn)."""
     for k in range(k0, k1):
-        _k_guard_vals(tg[k], yg[k], p, cl, cr, n_a, a_code, a_leg, gk[k])
+        guard_values(tg[k], yg[k], p, mode, n_a, a_gid, gk[k])
 
 
-def _k_gdense(code, leg, cl, cr, t, p, F, y_old, t_old, h, tmp):
+def _k_gdense(gid, mode, t, p, F, y_old, t_old, h, tmp):
     _k_dense(F, y_old, t_old, h, t, tmp)
-    return _k_guard(code, leg, cl, cr, t, tmp, p)
+    return guard_value(gid, t, tmp, p, mode)
 
 
-def _k_brentq(code, leg, cl, cr, p, F, y_old, t_old, h, tmp, xa, xb, xtol, rtol):
+def _k_brentq(gid, mode, p, F, y_old, t_old, h, tmp, xa, xb, xtol, rtol):
     """scipy.optimize.brentq (its C code, maxiter 100) on a guard along the dense output."""
     xpre = xa
     xcur = xb
@@ -426,8 +316,8 @@ def _k_brentq(code, leg, cl, cr, p, F, y_old, t_old, h, tmp, xa, xb, xtol, rtol)
     fblk = 0.0
     spre = 0.0
     scur = 0.0
-    fpre = _k_gdense(code, leg, cl, cr, xpre, p, F, y_old, t_old, h, tmp)
-    fcur = _k_gdense(code, leg, cl, cr, xcur, p, F, y_old, t_old, h, tmp)
+    fpre = _k_gdense(gid, mode, xpre, p, F, y_old, t_old, h, tmp)
+    fcur = _k_gdense(gid, mode, xcur, p, F, y_old, t_old, h, tmp)
     if fpre == 0.0:
         return xpre
     if fcur == 0.0:
@@ -471,16 +361,17 @@ def _k_brentq(code, leg, cl, cr, p, F, y_old, t_old, h, tmp, xa, xb, xtol, rtol)
             xcur += scur
         else:
             xcur += delta if sbis > 0 else -delta
-        fcur = _k_gdense(code, leg, cl, cr, xcur, p, F, y_old, t_old, h, tmp)
+        fcur = _k_gdense(gid, mode, xcur, p, F, y_old, t_old, h, tmp)
     return xcur
 
 
-def _k_log_event(e_t, e_i, e_yb, e_ya, e_v, n_e, t, leg, code, cb_l, cb_r, ca_l, ca_r, yb, ya,
-                 gv, released):  # fmt: skip
+def _k_log_event(e_t, e_i, e_yb, e_ya, e_v, n_e, t, leg, gid, mode_b, mode_a, yb, ya, gv,
+                 released):  # fmt: skip
     """Append event ``n_e`` to the event log (grown as needed); returns the five arrays.
 
-    Row layout: ``e_i`` = (leg, guard code, contacts before, contacts after), ``e_v`` =
-    (guard value, released spring energy J), ``e_yb`` / ``e_ya`` the state before / after.
+    Row layout: ``e_i`` = (leg, guard id, mode before, mode after; the id ``N_GUARDS`` is
+    the scheduled switch), ``e_v`` = (guard value, released stored energy J), ``e_yb`` /
+    ``e_ya`` the state before / after.
     """
     e_t = _k_reserve1(e_t, n_e + 1)
     e_i = _k_reserve2(e_i, n_e + 1)
@@ -489,11 +380,9 @@ def _k_log_event(e_t, e_i, e_yb, e_ya, e_v, n_e, t, leg, code, cb_l, cb_r, ca_l,
     e_v = _k_reserve2(e_v, n_e + 1)
     e_t[n_e] = t
     e_i[n_e, 0] = leg
-    e_i[n_e, 1] = code
-    e_i[n_e, 2] = cb_l
-    e_i[n_e, 3] = cb_r
-    e_i[n_e, 4] = ca_l
-    e_i[n_e, 5] = ca_r
+    e_i[n_e, 1] = gid
+    e_i[n_e, 2] = mode_b
+    e_i[n_e, 3] = mode_a
     e_yb[n_e] = yb
     e_ya[n_e] = ya
     e_v[n_e, 0] = gv
@@ -518,21 +407,19 @@ def _k_reserve2(a, n):
     return b
 
 
-def _k_record(a_t, a_y, a_c, n, t, y, cl, cr):
-    """Store row ``n`` = ``(t, y, (cl, cr))`` of a sample or section log, grown as needed
+def _k_record(a_t, a_y, a_m, n, t, y, mode):
+    """Store row ``n`` = ``(t, y, mode)`` of a sample or section log, grown as needed
     (``ReferenceRun.record``); returns the three arrays."""
     a_t = _k_reserve1(a_t, n + 1)
     a_y = _k_reserve2(a_y, n + 1)
-    a_c = _k_reserve2(a_c, n + 1)
+    a_m = _k_reserve1(a_m, n + 1)
     a_t[n] = t
     a_y[n] = y
-    a_c[n, 0] = cl
-    a_c[n, 1] = cr
-    return a_t, a_y, a_c
+    a_m[n] = mode
+    return a_t, a_y, a_m
 
 
-def _k_record_grid(s_t, s_y, s_c, n_s, next_sample, te, sample_dt, F, y_old, t_old, h, cl,
-                   cr):  # fmt: skip
+def _k_record_grid(s_t, s_y, s_m, n_s, next_sample, te, sample_dt, F, y_old, t_old, h, mode):
     """The uniform output samples from ``next_sample`` up to ``te`` on the step's dense output
     (``ReferenceRun.record_grid``); returns the sample arrays, their length and the next
     sample time.
@@ -546,7 +433,7 @@ def _k_record_grid(s_t, s_y, s_c, n_s, next_sample, te, sample_dt, F, y_old, t_o
     if cnt > 0:
         s_t = _k_reserve1(s_t, n_s + cnt)
         s_y = _k_reserve2(s_y, n_s + cnt)
-        s_c = _k_reserve2(s_c, n_s + cnt)
+        s_m = _k_reserve1(s_m, n_s + cnt)
     for k in range(cnt):
         if k == 0:
             ts = next_sample
@@ -556,58 +443,54 @@ def _k_record_grid(s_t, s_y, s_c, n_s, next_sample, te, sample_dt, F, y_old, t_o
             ts = next_sample + k * delta
         s_t[n_s] = ts
         _k_dense_row(F, y_old, t_old, h, ts, s_y, n_s)
-        s_c[n_s, 0] = cl
-        s_c[n_s, 1] = cr
+        s_m[n_s] = mode
         n_s += 1
         last = ts
     if cnt > 0:
         next_sample = last + sample_dt
-    return s_t, s_y, s_c, n_s, next_sample
+    return s_t, s_y, s_m, n_s, next_sample
 
 
-def _k_arming_edges(t, y, p, strict, cl, cr, was_armed, pc, pl, pk, pv):
-    """Touchdown guards that become armed at ``t`` with the foot already on or below the
-    ground (``ReferenceRun.arming_edges``): they fire at once. Fills the pending lists;
-    returns their length.
+def _k_arming_edges(t, y, p, variant, mode, was_armed, pc, pl, pk, pv):
+    """Guards with an arming condition that become armed at ``t`` already on or below zero
+    (``ReferenceRun.arming_edges``; the walker: a touchdown with the foot already on or
+    below the ground): they fire at once. Fills the pending lists; returns their length.
 
-    ``was_armed[leg]``: the arming in the previous segment of the same swing (-1: none yet;
-    a swing that starts armed has no arming edge); reset for a leg not in swing.
+    ``was_armed[gid]``: the arming in the previous segment of the same mode (-1: none yet;
+    a guard that starts armed has no arming edge); reset for the guards not in the mode.
     """
     n_p = 0
-    for i in range(G_N[strict, cl, cr]):
-        code = G_CODE[strict, cl, cr, i]
-        leg = G_LEG[strict, cl, cr, i]
-        if code != G_TOUCHDOWN:
+    for i in range(G_N[variant, mode]):
+        if G_ARMED[variant, mode, i] == 0:
             continue
-        now = 1 if _k_armed(code, leg, t, y, p) else 0
-        edge = now == 1 and was_armed[leg] == 0
-        was_armed[leg] = now
+        g = G_ID[variant, mode, i]
+        now = 1 if guard_armed(g, t, y, p) else 0
+        edge = now == 1 and was_armed[g] == 0
+        was_armed[g] = now
         if edge:
-            gv = _k_guard(code, leg, cl, cr, t, y, p)
+            gv = guard_value(g, t, y, p, mode)
             if gv <= 0.0:
-                pc[n_p] = code
-                pl[n_p] = leg
-                pk[n_p] = G_KIND[strict, cl, cr, i]
+                pc[n_p] = g
+                pl[n_p] = G_LEG[variant, mode, i]
+                pk[n_p] = G_KIND[variant, mode, i]
                 pv[n_p] = gv
                 n_p += 1
-    if cl != SWING:
-        was_armed[0] = -1
-    if cr != SWING:
-        was_armed[1] = -1
+    for g in range(N_GUARDS):
+        if IN_MODE[variant, mode, g] == 0:
+            was_armed[g] = -1
     return n_p
 
 
-def _k_armed_guards(t, y, p, strict, cl, cr, a_code, a_leg, a_kind):
-    """The guards of ``(cl, cr)`` armed at ``(t, y)`` (``ReferenceRun.armed_guards``) into
-    ``a_code``, ``a_leg``, ``a_kind``; returns their number."""
+def _k_armed_guards(t, y, p, variant, mode, a_gid, a_leg, a_kind):
+    """The guards of ``mode`` armed at ``(t, y)`` (``ReferenceRun.armed_guards``) into
+    ``a_gid``, ``a_leg``, ``a_kind``; returns their number."""
     n_a = 0
-    for i in range(G_N[strict, cl, cr]):
-        code = G_CODE[strict, cl, cr, i]
-        leg = G_LEG[strict, cl, cr, i]
-        if _k_armed(code, leg, t, y, p):
-            a_code[n_a] = code
-            a_leg[n_a] = leg
-            a_kind[n_a] = G_KIND[strict, cl, cr, i]
+    for i in range(G_N[variant, mode]):
+        g = G_ID[variant, mode, i]
+        if G_ARMED[variant, mode, i] == 0 or guard_armed(g, t, y, p):
+            a_gid[n_a] = g
+            a_leg[n_a] = G_LEG[variant, mode, i]
+            a_kind[n_a] = G_KIND[variant, mode, i]
             n_a += 1
     return n_a
 
@@ -626,7 +509,7 @@ def _k_suspect(n_a, g_prev, gk):
     return False
 
 
-def _k_locate(n_a, a_code, a_leg, g_prev, gk, tg, cl, cr, p, F, y_old, t_old, h, tmp, fired_j,
+def _k_locate(n_a, a_gid, g_prev, gk, tg, mode, p, F, y_old, t_old, h, tmp, fired_j,
               fired_t):  # fmt: skip
     """Guards crossing (positive to non-positive) in the step ``(tg[0], tg[4]]``
     (``ReferenceRun.locate``): the first sign change over the check points ``tg[1:5]``,
@@ -642,8 +525,8 @@ def _k_locate(n_a, a_code, a_leg, g_prev, gk, tg, cl, cr, p, F, y_old, t_old, h,
                 if gb == 0.0:
                     root = tg[k]
                 else:
-                    root = _k_brentq(a_code[j], a_leg[j], cl, cr, p, F, y_old, t_old, h, tmp,
-                                     ta, tg[k], 1e-13, 1e-15)  # fmt: skip
+                    root = _k_brentq(a_gid[j], mode, p, F, y_old, t_old, h, tmp, ta, tg[k],
+                                     1e-13, 1e-15)  # fmt: skip
                 # stable insertion by time
                 m = n_f
                 while m > 0 and fired_t[m - 1] > root:
@@ -659,28 +542,19 @@ def _k_locate(n_a, a_code, a_leg, g_prev, gk, tg, cl, cr, p, F, y_old, t_old, h,
     return n_f
 
 
-def _k_apply_reset(te, yy, p, model, leg, code, cl, cr, y_pre):
-    """The reset of guard ``code`` of ``leg`` at ``(te, yy)`` (``ReferenceRun.apply_reset``,
-    :func:`fowalk.model.hybrid.transition`): ``yy`` is reset in place, its value before is
-    copied into ``y_pre``. Returns the leg's next contact and the spring energy (J) the reset
-    drops (lift-off of a loaded leg) or adds (a foot landing below the ground)."""
-    c = cl if leg == 0 else cr
-    v_before = spring_energy(te, yy, p, leg, c)
-    nxt = TR_NEXT[model, c, code]
-    rc = TR_RESET[model, c, code]
-    if rc == RS_TOUCHDOWN:
-        v0, v1, v2 = reset_touchdown(te, yy, p, leg)
-    elif rc == RS_HEEL_OFF:
-        v0, v1, v2 = reset_heel_off(te, yy, p, leg)
-    else:
-        v0, v1, v2 = reset_liftoff(te, yy, p, leg, c)
+def _k_apply_reset(te, yy, p, variant, gid, mode, y_pre):
+    """The transition of guard ``gid`` in ``mode`` at ``(te, yy)`` (``ReferenceRun.apply_reset``):
+    ``yy`` is reset in place (the slots of the transition's reset), its value before is
+    copied into ``y_pre``. Returns the next mode and the stored energy (J) the reset
+    releases (the walker: lift-off of a loaded leg; a foot landing below the ground adds)."""
+    nxt = TR_NEXT[variant, mode, gid]
+    rid = TR_RESET[variant, mode, gid]
     for i in range(N_STATE):
         y_pre[i] = yy[i]
-    base = S.L_ANCHOR + 3 * leg
-    yy[base] = v0
-    yy[base + 1] = v1
-    yy[base + 2] = v2
-    return nxt, v_before - spring_energy(te, yy, p, leg, nxt)
+    e_before = stored_energy(te, y_pre, p, mode)
+    if rid >= 0:
+        reset_into(rid, te, y_pre, p, yy)
+    return nxt, e_before - stored_energy(te, yy, p, nxt)
 
 
 def _k_zeno_window(recent, head, n_recent, te, T):
@@ -695,30 +569,27 @@ def _k_zeno_window(recent, head, n_recent, te, T):
     return head, n_recent
 
 
-def _k_switch_energy(t, y, p, p_before, cl, cr):
-    """Spring energy (J) released by the switch of the start-up gain schedule at ``t``
+def _k_switch_energy(t, y, p, p_before, mode):
+    """Stored energy (J) released by the scheduled parameter switch at ``t``
     (``ReferenceRun.switch_energy``): the stored energy with the parameters before the
     switch (``p_before``) minus the energy after."""
-    v_minus = spring_energy(t, y, p_before, 0, cl) + spring_energy(t, y, p_before, 1, cr)
-    v_plus = spring_energy(t, y, p, 0, cl) + spring_energy(t, y, p, 1, cr)
-    return v_minus - v_plus
+    return stored_energy(t, y, p_before, mode) - stored_energy(t, y, p, mode)
 
 
-def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, max_strides,
+def _k_run(p, breaks, y0, mode0, t0, t_end, rtol, atol, max_step, sample_dt, max_strides,
            record, max_sections, n_err):  # fmt: skip
     """The event-driven simulation (``ReferenceRun.run``, mirrored).
 
     ``max_strides < 0``: no stride limit; ``max_sections > 0``: also stop once that many
-    section states (the initial one plus one per left touchdown) are stored. ``record``:
-    store the uniform output samples and both sides of every event. ``n_err``: the state
-    components under error control (``N_STATE``: all, as the reference engine;
-    ``N_PHYS``: the ledger quadratures left out).
+    section states (the initial one plus one per stride event, ``IS_STRIDE``) are stored.
+    ``record``: store the uniform output samples and both sides of every event. ``n_err``: the state
+    components under error control (``N_STATE``: all, as the reference engine; fewer:
+    the model's ``N_ERR``, the walker's ledger quadratures left out).
     """
     n = N_STATE
-    model = int(p[P.MODEL])
-    strict = 1 if p[P.STRICT] > 0.5 else 0
-    T = p[P.T]
-    max_events = p[P.MAX_EVENTS]
+    variant = int(p[VARIANT_PARAM]) if VARIANT_PARAM >= 0 else 0
+    T = zeno_period(p)
+    max_events = max_events_of(p)
     # --- work arrays ---------------------------------------------------------------
     K = np.empty((16, n))
     F = np.empty((7, n))
@@ -732,29 +603,29 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
     work = np.empty((4, n))
     tg = np.empty(5)
     yg = np.empty((5, n))
-    g_prev = np.empty(8)
-    gk = np.empty((5, 8))  # guard values at the check points of a step
-    a_code = np.empty(8, np.int64)
-    a_leg = np.empty(8, np.int64)
-    a_kind = np.empty(8, np.int64)
-    fired_j = np.empty(8, np.int64)
-    fired_t = np.empty(8)
-    pc = np.empty(16, np.int64)  # pending guards: code, leg, kind; value
-    pl = np.empty(16, np.int64)
-    pk = np.empty(16, np.int64)
-    pv = np.empty(16)
+    g_prev = np.empty(NG)
+    gk = np.empty((5, NG))  # guard values at the check points of a step
+    a_code = np.empty(NG, np.int64)  # the armed guards of a segment: id, leg, kind
+    a_leg = np.empty(NG, np.int64)
+    a_kind = np.empty(NG, np.int64)
+    fired_j = np.empty(NG, np.int64)
+    fired_t = np.empty(NG)
+    pc = np.empty(2 * NG, np.int64)  # pending guards: id, leg, kind; value
+    pl = np.empty(2 * NG, np.int64)
+    pk = np.empty(2 * NG, np.int64)
+    pv = np.empty(2 * NG)
     recent = np.empty(int(max_events) + 4)
-    was_armed = np.full(2, -1, np.int64)
+    was_armed = np.full(N_GUARDS, -1, np.int64)
     n_recent = 0
     head = 0
     # --- outputs --------------------------------------------------------------------
     cap_s = 1024 if record else 1
     s_t = np.empty(cap_s)
     s_y = np.empty((cap_s, n))
-    s_c = np.empty((cap_s, 2), np.int64)
+    s_c = np.empty(cap_s, np.int64)
     n_s = 0
     e_t = np.empty(64)
-    e_i = np.empty((64, 6), np.int64)  # leg, guard code, cl, cr before, cl, cr after
+    e_i = np.empty((64, 4), np.int64)  # leg, guard id, mode before, mode after
     e_yb = np.empty((64, n))
     e_ya = np.empty((64, n))
     e_v = np.empty((64, 2))  # guard value, released energy
@@ -762,47 +633,46 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
     cap_sec = max_sections if max_sections > 0 else 16
     sec_t = np.empty(cap_sec)
     sec_y = np.empty((cap_sec, n))
-    sec_c = np.empty((cap_sec, 2), np.int64)
-    sec_t, sec_y, sec_c = _k_record(sec_t, sec_y, sec_c, 0, t0, y, c0l, c0r)
+    sec_c = np.empty(cap_sec, np.int64)
+    sec_t, sec_y, sec_c = _k_record(sec_t, sec_y, sec_c, 0, t0, y, mode0)
     n_sec = 1
 
-    cl = c0l
-    cr = c0r
+    mode = mode0
     t = t0
     status = ST_OK
     reason = R_END
     n_steps = 0
-    n_left_td = 0
+    n_strides = 0
     first_step = -1.0
     next_sample = t0 + sample_dt
     info = 0.0  # extra number for the message (events in one stride)
     if record:
-        s_t, s_y, s_c = _k_record(s_t, s_y, s_c, 0, t, y, cl, cr)
+        s_t, s_y, s_c = _k_record(s_t, s_y, s_c, 0, t, y, mode)
         n_s = 1
     finished_loop = True
-    # A unilateral contact already violated at the start lets go at once (and a pulling toe
-    # under strict contact ends the run): handled as events at t0 by the first pass below.
-    n_p = _k_chained(t, y, p, strict, cl, cr, pc, pl, pk, pv)
+    # A unilateral contact already violated at the start lets go at once (and an armed
+    # nonphysical guard already below zero ends the run): events at t0, first pass below.
+    n_p = _k_chained(t, y, p, variant, mode, pc, pl, pk, pv)
     initial = n_p > 0
-    # The start-up gain schedule switches the stance stiffness at the end of the speed ramp
-    # (a breakpoint); the jump of the stored spring energy is logged and booked there, as
+    # A scheduled parameter switch (the walker: the start-up gain schedule at the end of the
+    # speed ramp, a breakpoint); the jump of the stored energy is logged and booked there, as
     # the reference engine does (p_before: the same parameters with the switch not yet made).
-    t_switch = p[P.V_HOLD] + p[P.V_RAMP] if p[P.STARTUP_C2] > 0.5 else np.inf
+    t_switch = switch_time(p)
     p_before = p.copy()
-    p_before[P.V_RAMP] += 1.0
+    switch_before(p, p_before)
     while initial or t < t_end - 1e-12:
         if abs(t - t_switch) <= 1e-9:
             e_t, e_i, e_yb, e_ya, e_v = _k_log_event(
-                e_t, e_i, e_yb, e_ya, e_v, n_e, t, -1, G_STARTUP_SWITCH, cl, cr, cl, cr, y, y,
-                0.0, _k_switch_energy(t, y, p, p_before, cl, cr)
+                e_t, e_i, e_yb, e_ya, e_v, n_e, t, -1, N_GUARDS, mode, mode, y, y, 0.0,
+                _k_switch_energy(t, y, p, p_before, mode)
             )  # fmt: skip
             n_e += 1
             t_switch = np.inf
-        tb = min(_k_next_break(t, y, cl, cr, p, breaks), t_end)
+        tb = min(next_break(t, y, p, mode, breaks), t_end)
         if initial:
             initial = False
         else:
-            n_p = _k_arming_edges(t, y, p, strict, cl, cr, was_armed, pc, pl, pk, pv)
+            n_p = _k_arming_edges(t, y, p, variant, mode, was_armed, pc, pl, pk, pv)
         from_below = n_p > 0
         te = t
         if from_below:
@@ -810,18 +680,18 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                 yy[i] = y[i]
         else:
             # ---- integrate one smooth segment [t, tb] (ReferenceRun.integrate_segment) ----
-            _k_f(t, y, p, cl, cr, f)
+            _k_f(t, y, p, mode, f)
             if first_step < 0.0:
-                h_abs = _k_initial_step(t, y, f, tb, max_step, rtol, atol, p, cl, cr, work,
+                h_abs = _k_initial_step(t, y, f, tb, max_step, rtol, atol, p, mode, work,
                                         n_err)  # fmt: skip
             else:
                 h_abs = min(first_step, tb - t)
-            n_a = _k_armed_guards(t, y, p, strict, cl, cr, a_code, a_leg, a_kind)
-            _k_guard_vals(t, y, p, cl, cr, n_a, a_code, a_leg, g_prev)
+            n_a = _k_armed_guards(t, y, p, variant, mode, a_code, a_leg, a_kind)
+            guard_values(t, y, p, mode, n_a, a_code, g_prev)
             seg_t = t
             while True:
                 ok, t_new, h_next = _k_step(seg_t, y, f, h_abs, tb, rtol, atol, max_step, p,
-                                            cl, cr, K, y_new, tmp, work, n_err)  # fmt: skip
+                                            mode, K, y_new, tmp, work, n_err)  # fmt: skip
                 n_steps += 1
                 if not ok:
                     status = ST_SOLVER
@@ -860,21 +730,20 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                 # bottom.
                 dense_ok = record and next_sample <= t_new
                 if dense_ok:
-                    _k_dense_checks(t_old, y_old, y_new, h, p, cl, cr, K, F, tmp, tg, yg)
+                    _k_dense_checks(t_old, y_old, y_new, h, p, mode, K, F, tmp, tg, yg)
                 else:
                     _k_hermite(y_old, K, y_new, h, yg)
-                _k_check_vals(tg, yg, p, cl, cr, n_a, a_code, a_leg, gk, 1, 5)
+                _k_check_vals(tg, yg, p, mode, n_a, a_code, gk, 1, 5)
                 if not dense_ok and _k_suspect(n_a, g_prev, gk):
                     dense_ok = True
-                    _k_dense_checks(t_old, y_old, y_new, h, p, cl, cr, K, F, tmp, tg, yg)
-                    _k_check_vals(tg, yg, p, cl, cr, n_a, a_code, a_leg, gk, 1, 4)
-                n_f = _k_locate(n_a, a_code, a_leg, g_prev, gk, tg, cl, cr, p, F, y_old, t_old,
-                                h, tmp, fired_j, fired_t)  # fmt: skip
+                    _k_dense_checks(t_old, y_old, y_new, h, p, mode, K, F, tmp, tg, yg)
+                    _k_check_vals(tg, yg, p, mode, n_a, a_code, gk, 1, 4)
+                n_f = _k_locate(n_a, a_code, g_prev, gk, tg, mode, p, F, y_old, t_old, h, tmp,
+                                fired_j, fired_t)  # fmt: skip
                 te = fired_t[0] if n_f > 0 else t_new
                 if record and next_sample <= te:
                     s_t, s_y, s_c, n_s, next_sample = _k_record_grid(
-                        s_t, s_y, s_c, n_s, next_sample, te, sample_dt, F, y_old, t_old, h, cl,
-                        cr
+                        s_t, s_y, s_c, n_s, next_sample, te, sample_dt, F, y_old, t_old, h, mode
                     )  # fmt: skip
                 if n_f > 0:
                     _k_dense(F, y_old, t_old, h, te, yy)
@@ -885,7 +754,7 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                             pc[n_p] = a_code[j]
                             pl[n_p] = a_leg[j]
                             pk[n_p] = a_kind[j]
-                            pv[n_p] = _k_guard(a_code[j], a_leg[j], cl, cr, te, yy, p)
+                            pv[n_p] = guard_value(a_code[j], te, yy, p, mode)
                             n_p += 1
                     break
                 # no event in this step
@@ -913,8 +782,8 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                         status = ST_FELL if pk[m] == K_FELL else ST_NONPHYSICAL
                         reason = R_GUARD
                         e_t, e_i, e_yb, e_ya, e_v = _k_log_event(
-                            e_t, e_i, e_yb, e_ya, e_v, n_e, te, pl[m], pc[m], cl, cr, cl, cr, yy,
-                            yy, pv[m], 0.0
+                            e_t, e_i, e_yb, e_ya, e_v, n_e, te, pl[m], pc[m], mode, mode, yy, yy,
+                            pv[m], 0.0
                         )  # fmt: skip
                         n_e += 1
                         ended = True
@@ -922,32 +791,28 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                 if ended:
                     break
                 if record:
-                    s_t, s_y, s_c = _k_record(s_t, s_y, s_c, n_s, te, yy, cl, cr)
+                    s_t, s_y, s_c = _k_record(s_t, s_y, s_c, n_s, te, yy, mode)
                     n_s += 1
                 for m in range(n_p):
                     leg = pl[m]
                     code = pc[m]
-                    cb_l, cb_r = cl, cr
-                    nxt, released = _k_apply_reset(te, yy, p, model, leg, code, cl, cr, y_pre)
-                    if leg == 0:
-                        cl = nxt
-                    else:
-                        cr = nxt
+                    mb = mode
+                    mode, released = _k_apply_reset(te, yy, p, variant, code, mode, y_pre)
                     e_t, e_i, e_yb, e_ya, e_v = _k_log_event(
-                        e_t, e_i, e_yb, e_ya, e_v, n_e, te, leg, code, cb_l, cb_r, cl, cr, y_pre,
-                        yy, pv[m], released
+                        e_t, e_i, e_yb, e_ya, e_v, n_e, te, leg, code, mb, mode, y_pre, yy, pv[m],
+                        released
                     )  # fmt: skip
                     n_e += 1
-                    if code == G_TOUCHDOWN and leg == 0:
-                        n_left_td += 1
+                    if IS_STRIDE[code] != 0:
+                        n_strides += 1
                         if max_sections <= 0 or n_sec < max_sections:
                             sec_t, sec_y, sec_c = _k_record(sec_t, sec_y, sec_c, n_sec, te, yy,
-                                                            cl, cr)  # fmt: skip
+                                                            mode)  # fmt: skip
                             n_sec += 1
                 if record:
-                    s_t, s_y, s_c = _k_record(s_t, s_y, s_c, n_s, te, yy, cl, cr)
+                    s_t, s_y, s_c = _k_record(s_t, s_y, s_c, n_s, te, yy, mode)
                     n_s += 1
-                # Zeno: more event batches within one stride time than MAX_EVENTS
+                # Zeno: more event batches within the window (one stride time) than allowed
                 head, n_recent = _k_zeno_window(recent, head, n_recent, te, T)
                 if n_recent > max_events:
                     status = ST_ZENO
@@ -956,7 +821,7 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                     ended = True
                     break
                 # chained events: unilateral contacts violated right after the reset
-                n_p = _k_chained(te, yy, p, strict, cl, cr, pc, pl, pk, pv)
+                n_p = _k_chained(te, yy, p, variant, mode, pc, pl, pk, pv)
                 chain_count += 1
                 if chain_count > 10:
                     status = ST_ZENO
@@ -972,7 +837,7 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
                 y[i] = yy[i]
             if from_below:
                 continue
-        if max_strides >= 0 and n_left_td > max_strides:
+        if max_strides >= 0 and n_strides > max_strides:
             reason = R_STRIDES
             finished_loop = False
             break
@@ -983,17 +848,16 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
     if finished_loop:
         t = t_end
     if status == ST_OK and record:
-        s_t, s_y, s_c = _k_record(s_t, s_y, s_c, n_s, t, y, cl, cr)
+        s_t, s_y, s_c = _k_record(s_t, s_y, s_c, n_s, t, y, mode)
         n_s += 1
     return (
         status,
         reason,
         t,
         y,
-        cl,
-        cr,
+        mode,
         n_steps,
-        n_left_td,
+        n_strides,
         info,
         s_t[:n_s],
         s_y[:n_s],
@@ -1009,24 +873,23 @@ def _k_run(p, breaks, y0, c0l, c0r, t0, t_end, rtol, atol, max_step, sample_dt, 
     )
 
 
-def _k_batch(pmat, bmat, y0s, c0, t0, t_end, rtol, atol, max_step, n_sec, n_err, out_t, out_y,
-             out_c, out_status, out_n, lo, hi):  # fmt: skip
+def _k_batch(pmat, bmat, y0s, m0, t0, t_end, rtol, atol, max_step, n_sec, n_err, out_t, out_y,
+             out_m, out_status, out_n, lo, hi):  # fmt: skip
     """``_k_run`` for rows ``lo..hi-1`` of ``y0s`` (sections only); compiled ``nogil``."""
     p_step = 0 if pmat.shape[0] == 1 else 1
     for b in range(lo, hi):
         ip = b * p_step
-        res = _k_run(pmat[ip], bmat[ip], y0s[b], c0[b, 0], c0[b, 1], t0, t_end, rtol, atol,
-                     max_step, 1.0, -1, False, n_sec, n_err)  # fmt: skip
+        res = _k_run(pmat[ip], bmat[ip], y0s[b], m0[b], t0, t_end, rtol, atol, max_step, 1.0,
+                     -1, False, n_sec, n_err)  # fmt: skip
         out_status[b] = res[0]
-        st = res[17]
-        sy = res[18]
-        sc = res[19]
+        st = res[16]
+        sy = res[17]
+        sm = res[18]
         m = st.shape[0]
         out_n[b] = m
         for k in range(m):
             out_t[b, k] = st[k]
-            out_c[b, k, 0] = sc[k, 0]
-            out_c[b, k, 1] = sc[k, 1]
+            out_m[b, k] = sm[k]
             for i in range(sy.shape[1]):
                 out_y[b, k, i] = sy[k, i]
 
@@ -1034,11 +897,7 @@ def _k_batch(pmat, bmat, y0s, c0, t0, t_end, rtol, atol, max_step, n_sec, n_err,
 _KERNEL_NAMES = (
     "_k_f",
     "_k_f_row",
-    "_k_guard",
-    "_k_guard_vals",
     "_k_chained",
-    "_k_armed",
-    "_k_next_break",
     "_k_rms",
     "_k_initial_step",
     "_k_stages",
@@ -1069,48 +928,49 @@ _KERNEL_NAMES = (
 #: The kernels that allocate arrays (the rest are compiled without the NRT).
 _NRT_KERNELS = frozenset(("_k_reserve1", "_k_reserve2", "_k_log_event", "_k_record",
                           "_k_record_grid", "_k_run", "_k_batch"))  # fmt: skip
-_EQ_NAMES = (
-    "rhs",
-    "stance_leg",
-    "touchdown",
-    "touchdown_armed",
-    "heel_off",
-    "toe_off",
-    "liftoff",
-    "toe_pull",
-    "mass_height",
-    "overextension",
-    "swing_duration",
-    "spring_energy",
-    "reset_touchdown",
-    "reset_heel_off",
-    "reset_liftoff",
-)
+#: Kernel global -> name in the bound model's namespace.
+_MODEL_NAMES = {"flow": "flow", "guard_value": "guard_value", "guard_armed": "guard_armed",
+                "reset_into": "reset_into", "guard_values": "guard_values",
+                "next_break": "next_break", "stored_energy": "stored_energy",
+                "zeno_period": "zeno_period", "max_events_of": "max_events",
+                "switch_time": "switch_time", "switch_before": "switch_before"}  # fmt: skip
+_TABLES = ("G_N", "G_ID", "G_LEG", "G_KIND", "G_CHAIN", "G_ARMED", "IN_MODE", "TR_NEXT",
+           "TR_RESET", "IS_STRIDE")  # fmt: skip
+
+
+def compiled_kernels(model: Any = None, backend_name: str = "numba") -> types.SimpleNamespace:
+    """The kernel functions bound to ``model`` (default: the first built-in model, the
+    walker) for ``backend_name`` (made once per model and backend).
+
+    ``"numba"``: njit-compiled (lazily, on first call) with ``nogil=True``, so that threads
+    run ``_k_batch`` blocks in parallel, and cached in the model's own directory.
+    ``"python"``: the same source run by the interpreter (slow; for debugging).
+    """
+    if model is None:
+        from fowalk.sim.results import _default_model
+
+        model = _default_model()
+    return _compiled(model, backend_name)
 
 
 @cache
-def compiled_kernels(backend_name: str = "numba") -> types.SimpleNamespace:
-    """The kernel functions bound to the equations of ``backend_name``.
+def _compiled(model: Any, backend_name: str) -> types.SimpleNamespace:
+    from fowalk.model.backend import _rebind, bind, numba_caching
 
-    ``"numba"``: njit-compiled (lazily, on first call) with ``nogil=True``, so that threads
-    run ``_k_batch`` blocks in parallel.
-    ``"python"``: the same source run by the interpreter (slow; for debugging).
-    """
-    from fowalk.model.backend import _rebind, build, numba_caching
-
-    ns = build(backend_name)
+    ns = bind(model, backend_name)
     # This module's globals (the codes of tables.py imported above, the tolerances), with
     # the placeholders replaced: the kernels must be defined in this module.
     glb: dict[str, Any] = dict(globals())
-    for name in _EQ_NAMES:
-        glb[name] = getattr(ns, name)
-    if backend_name == "numba":
-        # the guard screen reads four fields of stance_leg: inlined, the rest is dropped
-        glb["stance_leg"] = ns.inline.stance_leg
-    glb.update(guard_tables())
+    for k, name in _MODEL_NAMES.items():
+        glb[k] = getattr(ns, name)
+    for name in _TABLES:
+        glb[name] = np.ascontiguousarray(getattr(ns, name))
+    glb.update(N_STATE=int(ns.n_state), NG=max(8, int(ns.ng_max)), N_GUARDS=max(len(ns.guards), 1),
+               VARIANT_PARAM=int(ns.variant_param))  # fmt: skip
     glb.update(dop853_tableau())
     out = {}
-    ctx = numba_caching() if backend_name == "numba" else contextlib.nullcontext(False)
+    numba_ = backend_name == "numba"
+    ctx = numba_caching(model.source_key) if numba_ else contextlib.nullcontext(False)
     with ctx as cached:
         for name in _KERNEL_NAMES:
             g = _rebind(globals()[name], glb)
@@ -1125,4 +985,8 @@ def compiled_kernels(backend_name: str = "numba") -> types.SimpleNamespace:
                                _nrt=name in _NRT_KERNELS)(g)  # fmt: skip
             glb[name] = g
             out[name] = g
+    out["bound"] = ns
     return types.SimpleNamespace(**out)
+
+
+compiled_kernels.cache_info = _compiled.cache_info  # type: ignore[attr-defined]
