@@ -30,7 +30,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
         raise UsageError(
             "the benchmark needs the fast engine (fowalk.bench), not installed"
         ) from None
-    res = bench_engine(preset=args.preset, rtol=args.rtol)
+    from fowalk.model.interface import ModelError
+
+    try:
+        res = bench_engine(preset=args.preset, rtol=args.rtol)
+    except ModelError as exc:  # a preset whose model does not load or compile
+        raise UsageError(str(exc)) from None
     if args.json:
         print(dumps(res))
     else:
@@ -42,7 +47,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def add_parsers(sub) -> None:
     """Register the commands of this module on the CLI's subparsers."""
     sp = sub.add_parser("bench", help="benchmark the fast engine against the reference")
-    sp.add_argument("--preset", default="case2")
+    sp.add_argument("--preset", default="case2",
+                    help="a preset of any built-in model (default: case2)")  # fmt: skip
     RTOL.add(sp, default=1e-9)
     sp.add_argument("--json", action="store_true")
     sp.set_defaults(func=cmd_bench)

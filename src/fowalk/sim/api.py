@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
-from fowalk.model.params import WalkerParams
 from fowalk.sim.engine import simulate_fast
 from fowalk.sim.reference import simulate_reference
 from fowalk.sim.results import SimResult
@@ -26,9 +26,9 @@ ENGINES: dict[str, Callable[..., SimResult]] = {"fast": _fast, "reference": simu
 
 
 def simulate(
-    params: WalkerParams,
+    params: Any,
     y0: np.ndarray | None = None,
-    contacts0: tuple[int, int] | None = None,
+    contacts0: Any = None,
     *,
     engine: str = "fast",
     t0: float = 0.0,
@@ -40,7 +40,13 @@ def simulate(
     max_strides: int | None = None,
     progress: bool = False,
 ) -> SimResult:
-    """Simulate the walker from ``y0`` with the compiled or the reference engine.
+    """Simulate a model of the interface from ``y0`` with the compiled or the reference
+    engine.
+
+    The model is :func:`fowalk.model.registry.model_of` of ``params`` (the walker family
+    for :class:`~fowalk.model.params.WalkerParams`); ``contacts0`` is the start mode, an int
+    or what ``model.encode`` takes (the walker: a contact pair), and both it and ``y0``
+    default to ``model.start(params)`` (the walker: standing, both feet down).
 
     ``engine="fast"`` (default) runs :func:`fowalk.sim.engine.simulate_fast`, ``"reference"``
     runs :func:`fowalk.sim.reference.simulate_reference`; both take the same steps up to

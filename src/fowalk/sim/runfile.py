@@ -12,8 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from fowalk.model.equations import Contact
-from fowalk.model.params import WalkerParams
+from fowalk.model.registry import get_model
 from fowalk.sim.results import Event, Outcome, SimResult
 from fowalk.util import atomic_write_bytes
 
@@ -35,6 +34,7 @@ def save_run(path: str | Path, result: SimResult, *, summary: dict[str, Any] | N
         "status": result.status.value,
         "message": result.message,
         "engine": result.engine,
+        "model": result.model.name,
         "params": result.params.to_dict(),
         "event_names": [e.name for e in ev],
         "summary": summary,
@@ -46,11 +46,12 @@ def save_run(path: str | Path, result: SimResult, *, summary: dict[str, Any] | N
         t=result.t,
         y=result.y,
         contacts=result.contacts,
+        modes=result.modes,
         event_t=np.array([e.t for e in ev]),
         event_leg=np.array([e.leg for e in ev], dtype=int),
         event_contacts=np.array(
             [(*e.contacts_before, *e.contacts_after) for e in ev], dtype=int
-        ).reshape(-1, 4),
+        ).reshape(-1, 2 * (result.contacts.shape[1] if result.contacts.ndim == 2 else 1)),
         event_y=np.array([np.stack([e.y_before, e.y_after]) for e in ev]).reshape(
             -1, 2, result.y.shape[1]
         ),
@@ -72,7 +73,17 @@ def load_run(path: str | Path) -> SimResult:
         raise ValueError(f"{str(path)!r} is not a fowalk run file ({exc})") from None
     if meta.get("format") != FORMAT:
         raise ValueError(f"{str(path)!r} has format {meta.get('format')!r}; expected {FORMAT!r}")
-    params = WalkerParams(**meta["params"])
+    model = get_model(meta.get("model", "walker"))  # files before the model field: walker
+    params = model.params_cls(**meta["params"])
+    dec = getattr(model.module, "decode", None)
+    k = z["contacts"].shape[1] if z["contacts"].ndim == 2 else 1
+
+    def parts(c: np.ndarray) -> tuple:
+        # the module's own decoded parts (the walker: Contact members), as the engines log
+        return (
+            tuple(dec(model.encode(tuple(int(x) for x in c)))) if dec else tuple(int(x) for x in c)
+        )
+
     events = []
     for i, name in enumerate(meta["event_names"]):
         c = z["event_contacts"][i]
@@ -81,8 +92,8 @@ def load_run(path: str | Path) -> SimResult:
                 float(z["event_t"][i]),
                 int(z["event_leg"][i]),
                 name,
-                (Contact(int(c[0])), Contact(int(c[1]))),
-                (Contact(int(c[2])), Contact(int(c[3]))),
+                parts(c[:k]),
+                parts(c[k:]),
                 z["event_y"][i, 0],
                 z["event_y"][i, 1],
                 float(z["event_guard"][i]),
@@ -99,4 +110,5 @@ def load_run(path: str | Path) -> SimResult:
         params,
         engine=meta.get("engine", "reference"),
         extra={"summary": meta.get("summary")},
+        modes=z["modes"] if "modes" in z.files else None,
     )
