@@ -248,12 +248,14 @@ def _rebind(f: types.FunctionType, glb: dict[str, Any]) -> types.FunctionType:
 
 
 def _is_single_source(mod: Any) -> bool:
-    """Whether ``mod`` is written in the single-source style (it defines every math name);
-    :mod:`fowalk.model.interface`, which only supplies the names, is not."""
+    """Whether ``mod`` is written in the single-source style: it reads math names at module
+    level (a model imports the ones it uses from :mod:`fowalk.model.interface`, which only
+    supplies them and is not one itself; numpy and scipy are libraries, not models)."""
     return (
         isinstance(mod, types.ModuleType)
         and mod.__name__ != "fowalk.model.interface"
-        and all(hasattr(mod, n) for n in MATH_NAMES)
+        and mod.__name__.split(".")[0] not in ("numpy", "scipy", "math", "casadi", "numba")
+        and any(hasattr(mod, n) for n in MATH_NAMES)
     )
 
 

@@ -582,9 +582,10 @@ def _k_run(p, breaks, y0, mode0, t0, t_end, rtol, atol, max_step, sample_dt, max
 
     ``max_strides < 0``: no stride limit; ``max_sections > 0``: also stop once that many
     section states (the initial one plus one per stride event, ``IS_STRIDE``) are stored.
-    ``record``: store the uniform output samples and both sides of every event. ``n_err``: the state
-    components under error control (``N_STATE``: all, as the reference engine; fewer:
-    the model's ``N_ERR``, the walker's ledger quadratures left out).
+    ``record``: store the uniform output samples and both sides of every event.
+    ``n_err``: the state components under error control (``N_STATE``: all, as the
+    reference engine; fewer: the model's dynamic entries ``N_DYN``, the walker's ledger
+    quadratures left out).
     """
     n = N_STATE
     variant = int(p[VARIANT_PARAM]) if VARIANT_PARAM >= 0 else 0
