@@ -21,15 +21,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from strategies import FIELDS, valid_params
 
-from fowalk.maps.returnmap import mirror_legs
-from fowalk.maps.section import (
-    ENERGY,
-    PHASE,
-    apex_section,
-    energy,
-    strobe_section,
-    touchdown_section,
-)
+from fowalk.maps.section import make_section, strobe_section
 from fowalk.model.backend import build
 from fowalk.model.equations import FLAT, N_STATE, STANCE, SWING, TOE, S
 from fowalk.model.hybrid import leg_contacts
@@ -41,6 +33,8 @@ from fowalk.model.params import (
     preset,
     with_overrides,
 )
+from fowalk.model.walker_sections import ENERGY, PHASE, energy
+from fowalk.model.walker_sections import mirror as mirror_legs
 
 PY = build("python")
 # a few seconds per property on a loaded 2-core machine; no per-example deadline
@@ -160,7 +154,7 @@ def _touchdown_cases():
 
 @pytest.mark.parametrize(("p", "right"), _touchdown_cases())
 def test_touchdown_chart_round_trip(p, right):
-    sec = touchdown_section(p, right=right)
+    sec = make_section(p, "touchdown", right=right)
     k_phase = sec.index.index(PHASE)
     rest = [n for n in sec.names if n != "phase_l"]
     pv = p.vector()
@@ -194,7 +188,7 @@ def test_touchdown_chart_round_trip(p, right):
 @pytest.mark.parametrize("arm_delay", [0.0, 0.05], ids=["preset", "arm-delay"])
 def test_apex_chart_round_trip(arm_delay):
     p = dataclasses.replace(preset("bslip"), arm_delay_s=arm_delay)
-    sec = apex_section(p)
+    sec = make_section(p, "apex")
     assert ("tau_r" in sec.names) == (arm_delay > 0)
     k_e = sec.index.index(ENERGY)
 
@@ -219,7 +213,7 @@ def test_apex_chart_round_trip(arm_delay):
 
 def test_apex_chart_rejects_energy_below_potential():
     p = preset("bslip")
-    sec = apex_section(p)
+    sec = make_section(p, "apex")
     y = np.zeros(N_STATE)
     y[S.Y] = 1.0
     pot = energy(p, y, sec.contacts)

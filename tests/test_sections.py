@@ -14,7 +14,7 @@ import pytest
 
 from fowalk import preset
 from fowalk.maps.returnmap import section_start, stride_map
-from fowalk.maps.section import apex_section, touchdown_section
+from fowalk.maps.section import make_section
 from fowalk.model.equations import N_PHYS, S
 from fowalk.sim.reference import simulate_reference
 from fowalk.stability import multipliers, verdict
@@ -41,7 +41,7 @@ def strobe():
 
 @pytest.fixture(scope="module")
 def touchdown(strobe):
-    o = on_section(strobe, touchdown_section(strobe.params))
+    o = on_section(strobe, make_section(strobe.params, "touchdown"))
     assert o.converged, o.message
     return o
 
@@ -63,7 +63,7 @@ def test_touchdown_restart_reproduces_continuation(strobe):
     # from (to_state(z), time from phase_l) alone. The continuation must be the same:
     # events and final state to 1e-9 (both runs at rtol 1e-12).
     p = strobe.params
-    sec = touchdown_section(p)
+    sec = make_section(p, "touchdown")
     t0, y0 = section_start(strobe.z, p, strobe.section)
     kw = dict(rtol=1e-12, atol=1e-12, sample_dt=0.5)
     full = simulate_reference(
@@ -120,7 +120,7 @@ def test_multipliers_agree_strobe_and_touchdown(strobe, touchdown, feedback):
 @pytest.fixture(scope="module")
 def apex():
     p = preset("bslip")
-    sec = apex_section(p)
+    sec = make_section(p, "apex")
     o = find_orbit(p, sec, initial_guess(p, sec, start="apex"))
     assert o.converged, o.message
     return o
@@ -157,12 +157,12 @@ def test_bslip_multipliers_one_trivial(apex):
 
 def test_section_choices_are_checked():
     with pytest.raises(ValueError, match="bslip"):
-        touchdown_section(preset("bslip"))
+        make_section(preset("bslip"), "touchdown")
     with pytest.raises(ValueError, match="apex section is for the autonomous bslip"):
-        apex_section(preset("case2"))
+        make_section(preset("case2"), "apex")
     with pytest.raises(ValueError, match="retraction_m"):
-        apex_section(dataclasses.replace(preset("bslip"), retraction_m=0.1))
-    sec = touchdown_section(preset("case2"))
+        make_section(dataclasses.replace(preset("bslip"), retraction_m=0.1), "apex")
+    sec = make_section(preset("case2"), "touchdown")
     with pytest.raises(ValueError, match="shape"):
         sec.to_state(np.zeros(3))
     assert sec.to_state(np.array([0.0, 0.9, 1.2, -0.4, -0.3])).shape[0] > N_PHYS

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fowalk.maps.section import apex_section, strobe_section
+from fowalk.maps.section import make_section, strobe_section
 from fowalk.model.params import preset
 from fowalk.sim.results import Outcome
 from fowalk.stability import (
@@ -75,7 +75,7 @@ def test_verdict_strobe_zeros_and_margin():
 
 
 def test_verdict_energy_multiplier_excluded():
-    sec = apex_section(preset("bslip"))
+    sec = make_section(preset("bslip"), "apex")
     # one multiplier 1 (energy family) and an unstable pair: unstable, margin -0.2
     v = verdict(np.array([1.2, 1.0 + 1e-9, 0.3]), sec)
     assert v.structural == ((1, ENERGY_REASON),)

@@ -77,15 +77,14 @@ def cmd_basin(args) -> int:
 
     t0 = time.perf_counter()
     p = params_from_args(args)
-    if p.model == "bslip":
-        raise UsageError(
-            "preset 'bslip' has no clock, so no stroboscopic section; valid: case1, case2, "
-            "case3, point-foot"
-        )
     spec = spec_from_args(args)
-    from fowalk.maps.section import strobe_section
+    from fowalk.maps.section import make_section
 
-    spec.validate(strobe_section(p).names)
+    try:
+        names = make_section(p).names  # the model's default section for these parameters
+    except ValueError as exc:
+        raise UsageError(f"preset {args.preset!r} has no section to sweep: {exc}") from None
+    spec.validate(names)
     if args.scheduler and args.backend != "dask":
         raise UsageError(f"--scheduler needs --backend dask (got --backend {args.backend})")
     out = args.out or f"basin_{args.preset}_fp{args.fp}.nc"
@@ -115,8 +114,8 @@ def cmd_basin(args) -> int:
         return 0
     fr = s["fractions"]
     print(
-        f"fowalk basin: preset {args.preset}, fp {s['fp']}, {s['axes'][0]} x {s['axes'][1]}, "
-        f"grid {s['grid'][0]} x {s['grid'][1]}, {s['strides']} strides, {s['engine']} engine"
+        f"fowalk basin: preset {args.preset}, fp {s['fp']}, {' x '.join(s['axes'])}, "
+        f"grid {' x '.join(map(str, s['grid']))}, {s['strides']} strides, {s['engine']} engine"
     )
     print(f"  orbit speed        {s['orbit_speed_mps']:.4f} m/s")
     print(f"  cells              {s['done_cells']}/{s['cells']} done, {s['computed_cells']} "

@@ -20,7 +20,7 @@ def _find(p, *, engine: str, kind: str | None = None):
     from fowalk.stability.orbits import find_orbit, guess_section
 
     try:
-        if kind is None or kind == "strobe":
+        if kind is None:
             return find_orbit(p, engine=engine), None
         section, z0 = guess_section(p, kind, engine=engine)
         return find_orbit(p, section, z0, engine=engine), None
@@ -54,12 +54,17 @@ def _orbit_report(orbit, *, fp: str, engine: str) -> tuple[dict, object]:
 
 def cmd_orbit(args: argparse.Namespace) -> int:
 
+    from fowalk.maps.section import make_section, valid_sections
+
     p = params_from_args(args)
-    kind = args.section or ("apex" if p.model == "bslip" else "strobe")
-    valid = ("apex",) if p.model == "bslip" else ("strobe", "touchdown")
+    valid = valid_sections(p)  # the model's sections that these parameters allow
+    kind = args.section or (valid[0] if valid else None)
     if kind not in valid:
-        why = "bslip has no clock: its section is the apex" if p.model == "bslip" else (
-            f"the apex section is for bslip; model {p.model!r} is clock-driven")  # fmt: skip
+        try:
+            make_section(p, kind)
+            why = "no section is valid"
+        except ValueError as exc:  # the model's reason
+            why = str(exc)
         raise UsageError(f"--section = {kind!r} is not valid for preset {args.preset!r} "
                          f"({why}); valid: {', '.join(valid)}")  # fmt: skip
     orbit, out = _find(p, engine=args.engine, kind=kind)
@@ -154,9 +159,9 @@ def add_parsers(sub) -> None:
     sp.add_argument("--fp", choices=["on", "off"], default="on", help="foot-placement feedback")
     sp.add_argument(
         "--section",
-        choices=["strobe", "touchdown", "apex"],
         default=None,
-        help="Poincare section (default: strobe; apex for bslip)",
+        help="Poincare section, one of the model's (default: its first valid one; the "
+        "walker: strobe, touchdown, or apex for bslip)",
     )
     sp.add_argument("--engine", choices=list(ENGINES), default="fast")
     sp.add_argument("--out", metavar="ORBIT.json")

@@ -1,378 +1,362 @@
-"""Poincaré sections with named coordinates.
+"""Poincaré sections of any model, built from the model's own declarations.
 
-The default section of the clock-driven models is *stroboscopic*: the state at a fixed
-clock phase of the left leg in single support. No event sits on it, so its dimension is
-fixed and the return time is exactly one clock period.
+A model declares its sections in ``SECTIONS`` (:class:`fowalk.model.interface.EventSection`,
+:class:`fowalk.model.interface.StrobeSection`, or factories ``params -> spec``);
+:class:`Section` is one of them bound to a parameter set: the named coordinates, the chart
+between coordinates and full state (``to_state``, ``from_state``), the mode on the section,
+the event (name, leg, count) or the stroboscopic period and phase, and the crossing time.
+Nothing here knows a model: what a coordinate means is the model's declaration.
 
-Section coordinates are complete and minimal: the cyclic forward position is removed
-(anchors are stored relative to the mass), and every quantity the future depends on is
-kept: the stance foot's position, the swing leg's time since lift-off and lift-off angle
-(the swing trajectory and the touchdown arming read them), and, under the
-touchdown-neutral ankle reading, the stance leg's touchdown angle. Slots the future does
-not read (the stance leg's timer in foot-flat, the swing leg's old anchor) are left out.
-
-*Event sections* (:class:`EventSection`) sit on an event instead:
-
-``touchdown`` (clock-driven models)
-    the state just after the left leg's touchdown reset. The system is non-autonomous, so
-    the left clock phase at the crossing is a coordinate (``phase_l``, wrapped to
-    ``[-0.25, 0.75)``) and the return time varies. What the event fixes is left out: the
-    left timer is zero, and the left anchor and touchdown angle follow from the touchdown
-    geometry (the swing ankle, at rest length ``L_d(t)`` along the swing angle, is on the
-    ground: ``anchor - x = sqrt(L_d^2 - y^2)``, ``angle0 = atan2(anchor - x, y)``).
-``apex`` (bslip)
-    left single support where ``vy`` crosses zero downward. The bslip field does not read
-    the clock (checked), so there is no phase coordinate; ``vy = 0`` is left out and the
-    forward speed is replaced by the total energy ``E = m (vx^2 + vy^2)/2 + m g y +
-    k (L0 - L)^2/2`` (J), which the conservative model keeps: one multiplier is exactly 1.
+Build one with :meth:`Section.from_model` or :func:`make_section` (by name; default: the
+model's first section valid for the parameters); :func:`valid_sections` lists the names
+valid for a parameter set, :func:`strobe_section` gives the first stroboscopic one.
 """
 
 from __future__ import annotations
 
-import math
+import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from fowalk.model.backend import build
-from fowalk.model.equations import FLAT, N_STATE, STANCE, SWING, TOE, Contact, S, slot
-from fowalk.model.params import WalkerParams
+from fowalk.model import interface as _if
+from fowalk.model.interface import Model
+from fowalk.model.params import ParameterError
 
 __all__ = [
-    "ENERGY",
-    "PHASE",
     "EventSection",
     "Section",
-    "apex_section",
     "make_section",
     "strobe_section",
-    "touchdown_section",
+    "valid_sections",
 ]
 
-#: ``Section.index`` codes of coordinates that are not state slots.
-PHASE = -1  # left-leg clock phase at the crossing (1), wrapped to [-0.25, 0.75)
-ENERGY = -2  # total energy (J): kinetic + potential + stance-spring
-_py = build("python")
+#: Longest return time (s) of an event section that declares none.
+DEFAULT_MAX_TIME = 10.0
 
 
-@dataclass(frozen=True)
+def _accepts(fn, name: str) -> bool:
+    import inspect
+
+    try:
+        return name in inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+@dataclass(frozen=True, eq=False)
 class Section:
-    """A section: which contacts hold on it, its time, and its named coordinates.
+    """A model's section bound to a parameter set.
 
     Attributes
     ----------
-    names : tuple of str
-        Coordinate names, e.g. ``("y", "vx", "vy", "heel_l_rel", "tau_r", "angle0_r")``.
-    units : tuple of str
-    index : tuple of int
-        Index in the state vector :class:`fowalk.model.equations.S` of each coordinate.
-    relative : tuple of bool
-        Whether the coordinate is stored relative to the mass position ``x``.
-    contacts : (Contact, Contact)
-        Contact states on the section.
-    phase : float
-        Left-leg clock phase of the section.
+    model : Model
+    params : ModelParams
+    spec : fowalk.model.interface.StrobeSection or fowalk.model.interface.EventSection
+        The model's declaration (for ``params``).
+    options : dict
+        The options its factory was called with (to build it again elsewhere).
+
+    Model-specific chart data the model put in ``spec.info`` (the walker: ``index``,
+    ``relative``, ``phase0``) are readable as attributes too.
     """
 
-    names: tuple[str, ...]
-    units: tuple[str, ...]
-    index: tuple[int, ...]
-    relative: tuple[bool, ...]
-    contacts: tuple[Contact, Contact]
-    phase: float
-    period: float
-    phase0: float
-    kind: str = "strobe"
+    model: Model
+    params: Any
+    spec: Any
+    options: dict = dataclasses.field(default_factory=dict)
+
+    # -- construction --------------------------------------------------------------
+    @staticmethod
+    def from_model(model: Model, name: str | None, params: Any, **options: Any) -> Section:
+        """Section ``name`` of ``model`` (default: its first) for ``params``.
+
+        ``options`` go to the model's section factory (e.g. ``phase`` of a stroboscopic
+        section, ``mode`` of an event section whose coordinates depend on the mode); on a
+        declared spec they replace its fields.
+
+        Raises
+        ------
+        ParameterError
+            If the model has no section ``name``.
+        ValueError
+            If the section is not valid for ``params`` (the model's reason).
+        """
+        key = next(iter(model.sections)) if name is None else name
+        if key not in model.sections:
+            raise ParameterError(
+                f"section = {name!r} is not valid for model {model.name!r}; choose one of: "
+                f"{', '.join(model.sections)}"
+            )
+        s = model.sections[key]
+        if isinstance(s, _if.EventSection | _if.StrobeSection):
+            spec = dataclasses.replace(s, **options) if options else s
+        else:
+            spec = s(params, **options)
+        if not isinstance(spec, _if.EventSection | _if.StrobeSection):
+            raise _if.ModelError(f"{model.name}: section factory {key!r} returned {spec!r}")
+        cls = EventSection if isinstance(spec, _if.EventSection) else Section
+        sec = cls(model, params, spec, dict(options))
+        sec._check()
+        return sec
+
+    def _check(self) -> None:
+        spec, m = self.spec, self.model
+        if spec.project is None:
+            bad = [c for c in spec.coords if c not in m.state.__members__]
+            if bad:
+                raise _if.ModelError(
+                    f"{m.name}: section {spec.name!r} names state entries {bad} that are not "
+                    f"in State and declares no project()"
+                )
+        if spec.units and len(spec.units) != len(spec.coords):
+            raise _if.ModelError(f"{m.name}: section {spec.name!r} has {len(spec.units)} units "
+                                 f"for {len(spec.coords)} coordinates")  # fmt: skip
+
+    def __getattr__(self, name: str) -> Any:
+        # model-specific chart data (spec.info); dataclass fields never get here
+        if name.startswith("__") or name in ("model", "params", "spec", "options"):
+            raise AttributeError(name)
+        info = self.spec.info
+        if name in info:
+            return info[name]
+        raise AttributeError(f"{type(self).__name__!r} of model {self.model.name!r} has no "
+                             f"attribute {name!r}")  # fmt: skip
+
+    # -- description ---------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        """The section's name in the model's ``SECTIONS``."""
+        return self.spec.name
+
+    @property
+    def kind(self) -> str:
+        """The section's name (``"strobe"``, ``"touchdown"``, ...), as written to JSON."""
+        return self.spec.name
+
+    @property
+    def stroboscopic(self) -> bool:
+        """True for a stroboscopic section (fixed return time)."""
+        return isinstance(self.spec, _if.StrobeSection)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Coordinate names, shape ``(dim,)``."""
+        return tuple(self.spec.coords)
+
+    @property
+    def units(self) -> tuple[str, ...]:
+        """Units of the coordinates (empty strings where the model gives none)."""
+        return tuple(self.spec.units) or ("",) * self.dim
 
     @property
     def dim(self) -> int:
-        return len(self.names)
+        """Number of section coordinates."""
+        return len(self.spec.coords)
 
     @property
     def scales(self) -> np.ndarray:
-        """Typical size of each coordinate (finite-difference steps are scaled by it)."""
-        return np.ones(self.dim)
+        """Typical size of each coordinate, shape ``(dim,)`` (finite-difference steps are
+        scaled by it; residuals are divided by it)."""
+        fn = self.spec.scales
+        return np.ones(self.dim) if fn is None else np.asarray(fn(self.params), dtype=float)
 
-    def start(self, z: np.ndarray, n: int = 0, x: float = 0.0) -> tuple[float, np.ndarray]:
-        """Time (s) of the ``n``-th crossing and the full state for coordinates ``z``."""
-        return self.time(n), self.to_state(z, x)
+    @property
+    def conserved(self) -> tuple[str, ...]:
+        """Coordinates that are first integrals of the model (Newton holds them fixed)."""
+        return tuple(self.spec.conserved)
 
-    def coords(self, t: float, y: np.ndarray) -> np.ndarray:
-        """Section coordinates of state ``y`` at time ``t`` (the strobe ignores ``t``)."""
-        return self.from_state(y)
+    @property
+    def derived(self) -> tuple[str, ...]:
+        """Quantities the chart rebuilds from the event condition (the model's ``info``)."""
+        return tuple(self.spec.info.get("derived", ()))
 
-    def time(self, n: int = 0) -> float:
-        """Time (s) of the ``n``-th crossing of the section."""
-        return ((self.phase - self.phase0) % 1.0 + n) * self.period
+    @property
+    def mode(self) -> int:
+        """The mode on the section."""
+        m = self.spec.mode
+        if m is None:
+            m = self.spec.lift(np.zeros(self.dim), self.params)[2]
+        return int(m)
 
-    def from_state(self, y: np.ndarray) -> np.ndarray:
-        """Section coordinates of state ``y`` (shape ``(N_STATE,)`` -> ``(dim,)``)."""
-        y = np.asarray(y, dtype=float)
-        z = y[list(self.index)].copy()
-        z[list(self.relative)] -= y[S.X]
-        return z
+    @property
+    def contacts(self) -> tuple[int, ...]:
+        """The parts of :attr:`mode` (``model.decode``: per-leg contacts of a walker)."""
+        return self.model.decode(self.mode)
 
-    def to_state(self, z: np.ndarray, x: float = 0.0) -> np.ndarray:
-        """A full state with section coordinates ``z`` and mass position ``x``.
+    @property
+    def period(self) -> float:
+        """Stroboscopic period (s); on an event section the model's clock period if it
+        declares one (``info["period"]``), else nan."""
+        if self.stroboscopic:
+            return float(self.spec.period(self.params))
+        return float(self.spec.info.get("period", np.nan))
 
-        Slots the section leaves out are set to zero; the future does not read them.
-        """
-        z = np.asarray(z, dtype=float)
-        if z.shape != (self.dim,):
-            raise ValueError(f"z has shape {z.shape}; expected ({self.dim},) for {self.names}")
-        y = np.zeros(N_STATE)
-        y[S.X] = x
-        for k, (i, rel) in enumerate(zip(self.index, self.relative, strict=True)):
-            y[i] = z[k] + (x if rel else 0.0)
-        return y
+    @property
+    def phase(self) -> float:
+        """Stroboscopic phase (fraction of the period); nan on an event section."""
+        return float(self.spec.phase) if self.stroboscopic else float("nan")
+
+    @property
+    def max_time(self) -> float:
+        """Longest return time (s) before the map gives up."""
+        if self.stroboscopic:
+            return self.period
+        fn = self.spec.max_time
+        return DEFAULT_MAX_TIME if fn is None else float(fn(self.params))
 
     def describe(self, z: np.ndarray) -> dict[str, float]:
+        """``{name: value}`` of section state ``z``."""
         return {n: float(v) for n, v in zip(self.names, z, strict=True)}
 
-
-def strobe_section(params: WalkerParams, *, phase: float = 0.3) -> Section:
-    """Stroboscopic section at left-leg clock ``phase`` (left stance, right swing)."""
-    if params.model == "bslip":
-        raise ValueError(
-            "model = 'bslip' has no clock; a stroboscopic section needs a clock-driven model "
-            "(ankle, point-foot)"
-        )
-    if not 0.0 < phase < 1.0:
-        raise ValueError(f"phase = {phase} is out of range (0, 1)")
-    stance = FLAT if params.model == "ankle" else STANCE
-    names = ["y", "vx", "vy", "heel_l_rel" if stance == FLAT else "foot_l_rel", "tau_r", "angle0_r"]
-    units = ["m", "m/s", "m/s", "m", "s", "rad"]
-    index = [S.Y, S.VX, S.VY, S.L_ANCHOR, S.R_TAU, S.R_ANGLE0]
-    rel = [False, False, False, True, False, False]
-    if params.model == "ankle" and params.ankle_reading == "touchdown-neutral":
-        names.append("angle0_l")
-        units.append("rad")
-        index.append(S.L_ANGLE0)
-        rel.append(False)
-    return Section(
-        tuple(names),
-        tuple(units),
-        tuple(int(i) for i in index),
-        tuple(rel),
-        (stance, SWING),
-        phase,
-        params.stride_time_s,
-        params.clock_phase0,
-    )
-
-
-# ---------------------------------------------------------------------------------------
-# Event sections
-# ---------------------------------------------------------------------------------------
-def _leg_slots(params: WalkerParams, leg: int, contact: Contact) -> list[tuple]:
-    """``(name, unit, index, relative)`` of the slots of ``leg`` the future reads."""
-    side = "lr"[leg]
-    anchor = {FLAT: "heel", TOE: "toe", STANCE: "foot"}
-    out = []
-    if contact == SWING:
-        slow_swing = not params.swing_instant
-        if slow_swing or params.arm_delay_s > 0.0:
-            out.append((f"tau_{side}", "s", slot(leg, 1), False))
-        if slow_swing:
-            out.append((f"angle0_{side}", "rad", slot(leg, 2), False))
-        return out
-    out.append((f"{anchor[contact]}_{side}_rel", "m", slot(leg, 0), True))
-    if contact == TOE:
-        out.append((f"tau_{side}", "s", slot(leg, 1), False))
-    if contact == FLAT and params.ankle_reading == "touchdown-neutral":
-        out.append((f"angle0_{side}", "rad", slot(leg, 2), False))
-    return out
-
-
-@dataclass(frozen=True)
-class EventSection(Section):
-    """A section on an event (module doc): ``kind`` is ``"touchdown"`` or ``"apex"``.
-
-    ``index`` holds :data:`PHASE` / :data:`ENERGY` for the non-slot coordinates;
-    ``derived`` names the quantities :meth:`to_state` reconstructs from the event
-    condition. ``phase`` is unused (nan); ``period`` is the clock period (the return
-    time of a crossing is :attr:`fowalk.maps.returnmap.MapResult.return_time`).
-    """
-
-    params: WalkerParams | None = None
-    derived: tuple[str, ...] = ()
-
-    @property
-    def scales(self) -> np.ndarray:
-        p = self.params
-        e = p.mass_kg * p.gravity_mps2 * p.leg_length_m
-        return np.array([e if i == ENERGY else 1.0 for i in self.index])
-
-    def _k(self, code: int) -> int | None:
-        return self.index.index(code) if code in self.index else None
-
+    # -- the chart -----------------------------------------------------------------
     def time(self, n: int = 0, z: np.ndarray | None = None) -> float:
-        """Time (s) of a crossing with coordinates ``z`` in clock period ``n``.
+        """Time (s) of the crossing in period ``n`` (with coordinates ``z`` where the
+        crossing time depends on them)."""
+        fn = self.spec.time
+        if fn is not None:
+            return float(fn(n, z, self.params))
+        if self.stroboscopic:
+            return (float(self.spec.phase) + n) * self.period
+        return 0.0 if z is None else float(self._lift(z, 0.0)[0])
 
-        Touchdown: ``(n + phase_l - clock_phase0) T``. Apex: ``n T`` (the bslip field does
-        not read the clock, any time will do).
-        """
-        k = self._k(PHASE)
-        if k is None:
-            return n * self.period
-        if z is None:
-            raise ValueError(f"the {self.kind} section's crossing time needs z (phase_l)")
-        return (n + float(z[k]) - self.phase0) * self.period
-
-    def start(self, z: np.ndarray, n: int = 0, x: float = 0.0) -> tuple[float, np.ndarray]:
-        return self.time(n, z), self.to_state(z, x)
-
-    def coords(self, t: float, y: np.ndarray) -> np.ndarray:
-        return self.from_state(y, t)
-
-    def from_state(self, y: np.ndarray, t: float | None = None) -> np.ndarray:
-        """Coordinates of the state ``y`` on the section at time ``t`` (s)."""
-        y = np.asarray(y, dtype=float)
-        pv = self.params.vector()
-        z = np.empty(self.dim)
-        for k, (i, rel) in enumerate(zip(self.index, self.relative, strict=True)):
-            if i == PHASE:
-                if t is None:
-                    raise ValueError(f"the {self.kind} section's phase_l needs the time t")
-                z[k] = _py.stance_phase(float(t), pv, 0)
-            elif i == ENERGY:
-                z[k] = energy(self.params, y, self.contacts, 0.0 if t is None else t)
-            else:
-                z[k] = y[i] - (y[S.X] if rel else 0.0)
-        return z
-
-    def to_state(self, z: np.ndarray, x: float = 0.0) -> np.ndarray:
-        """The full state on the section (post-reset for touchdown), mass at ``x``.
-
-        Slots the section leaves out and the future does not read are zero; the ones the
-        event condition fixes (``derived``) are reconstructed.
-        """
+    def _lift(self, z: np.ndarray, x: float) -> tuple[float, np.ndarray, int]:
         z = np.asarray(z, dtype=float)
         if z.shape != (self.dim,):
             raise ValueError(f"z has shape {z.shape}; expected ({self.dim},) for {self.names}")
-        p = self.params
-        pv = p.vector()
-        y = np.zeros(N_STATE)
-        y[S.X] = x
-        for k, (i, rel) in enumerate(zip(self.index, self.relative, strict=True)):
-            if i >= 0:
-                y[i] = z[k] + (x if rel else 0.0)
-        if self.kind == "touchdown":
-            t = self.time(0, z)
-            ld, _ = _py.rest_length(t, pv, 0)
-            ax = math.sqrt(max(ld * ld - y[S.Y] ** 2, 0.0))  # foot ahead of the mass
-            y[S.L_ANCHOR] = x + ax
-            y[S.L_TAU] = 0.0
-            y[S.L_ANGLE0] = math.atan2(ax, y[S.Y])
-        elif self.kind == "apex":
-            e = float(z[self._k(ENERGY)])
-            y[S.VY] = 0.0
-            pot = energy(p, y, self.contacts, 0.0)  # vx = 0 so far: potential + spring
-            ke = e - pot
-            if ke < 0.0:
-                raise ValueError(
-                    f"energy = {e:.6g} J is below the potential energy {pot:.6g} J at y = "
-                    f"{y[S.Y]:.6g} m: no apex state"
-                )
-            y[S.VX] = math.sqrt(2.0 * ke / p.mass_kg)
-        return y
+        lift = self.spec.lift
+        if x != 0.0:
+            if not _accepts(lift, "x"):
+                raise ValueError(f"section {self.name!r} of model {self.model.name!r} has no "
+                                 "cyclic position: x must be 0")  # fmt: skip
+            t, y, m = lift(z, self.params, x=x)
+        else:
+            t, y, m = lift(z, self.params)
+        return float(t), np.array(y, dtype=float), int(m)
+
+    def lift(self, z: np.ndarray, n: int = 0, x: float = 0.0) -> tuple[float, np.ndarray, int]:
+        """``(t, y, mode)`` of the crossing in period ``n`` with coordinates ``z``
+        (``y`` shape ``(n_state,)``; ``x``: the model's cyclic position, if it has one)."""
+        _, y, m = self._lift(z, x)
+        return self.time(n, z), y, m
+
+    def to_state(self, z: np.ndarray, x: float = 0.0) -> np.ndarray:
+        """The full state, shape ``(n_state,)``, with section coordinates ``z`` (slots the
+        section leaves out are the model's choice, zero for the walker)."""
+        return self._lift(z, x)[1]
+
+    def start(self, z: np.ndarray, n: int = 0, x: float = 0.0) -> tuple[float, np.ndarray]:
+        """Time (s) of the crossing in period ``n`` and the full state for coordinates ``z``."""
+        return self.time(n, z), self.to_state(z, x)
+
+    def from_state(self, y: np.ndarray, t: float | None = None) -> np.ndarray:
+        """Section coordinates, shape ``(dim,)``, of state ``y`` at time ``t`` (s)."""
+        fn = self.spec.project
+        if fn is None:
+            y = np.asarray(y, dtype=float)
+            return y[[int(self.model.state[c]) for c in self.names]].copy()
+        return np.asarray(fn(t, y, self.params), dtype=float)
+
+    def coords(self, t: float, y: np.ndarray) -> np.ndarray:
+        """Section coordinates of state ``y`` at time ``t``."""
+        return self.from_state(y, t)
+
+    def guess(self) -> np.ndarray | None:
+        """The model's section point to start orbit searches from, if it declares one."""
+        fn = getattr(self.spec, "guess", None)
+        return None if fn is None else np.asarray(fn(self.params), dtype=float)
 
 
-def energy(params: WalkerParams, y: np.ndarray, contacts, t: float = 0.0) -> float:
-    """Kinetic + potential + stance-spring energy (J) of state ``y`` in ``contacts``."""
-    pv = params.vector()
-    m, g = params.mass_kg, params.gravity_mps2
-    yl = list(np.asarray(y, dtype=float))
-    spring = sum(float(_py.spring_energy(t, yl, pv, leg, int(c))) for leg, c in enumerate(contacts))
-    return 0.5 * m * (yl[S.VX] ** 2 + yl[S.VY] ** 2) + m * g * yl[S.Y] + spring
+@dataclass(frozen=True, eq=False)
+class EventSection(Section):
+    """A :class:`Section` on an event: the state just after the ``count``-th firing of
+    ``event`` of ``leg`` (or, with a section ``guard``, its downward zero in :attr:`mode`)."""
+
+    @property
+    def event(self) -> str:
+        return self.spec.event
+
+    @property
+    def leg(self) -> int:
+        return int(self.spec.leg)
+
+    @property
+    def count(self) -> int:
+        return int(self.spec.count)
+
+    @property
+    def guard(self):
+        """The section's own guard ``guard(t, y, params) -> float`` or None (an engine event)."""
+        return self.spec.guard
 
 
-def touchdown_section(params: WalkerParams, right: Contact | int | None = None) -> EventSection:
-    """Section just after the left leg's touchdown (post-reset), clock-driven models.
+def _model(params: Any) -> Model:
+    from fowalk.model.registry import model_of
 
-    Parameters
-    ----------
-    params : WalkerParams
-    right : Contact, optional
-        The right leg's contact at the crossing (default: foot flat for the ankle model,
-        stance for the point foot, i.e. double support; the orbit's own value is found by
-        :func:`fowalk.stability.orbits.initial_guess`).
+    return model_of(params)
+
+
+def valid_sections(params: Any) -> tuple[str, ...]:
+    """Names of the model's sections that are valid for ``params``, in declaration order."""
+    model = _model(params)
+    out = []
+    for name in model.sections:
+        try:
+            Section.from_model(model, name, params)
+        except ValueError:
+            continue
+        out.append(name)
+    return tuple(out)
+
+
+def make_section(params: Any, kind: str | None = None, **options: Any) -> Section:
+    """Section ``kind`` of the model of ``params``; default: its first section valid for
+    ``params``. ``options`` go to the model's section factory.
+
+    Raises
+    ------
+    ValueError
+        ``kind`` is not a section of the model, or not valid for ``params`` (the model's
+        reason), or no section is.
     """
-    if params.model == "bslip":
-        raise ValueError(
-            "model = 'bslip' has no clock phase to put on a touchdown section; use the apex "
-            "section (apex_section) for bslip"
-        )
-    left = FLAT if params.model == "ankle" else STANCE
-    right = left if right is None else Contact(int(right))
-    if right not in (SWING, left) and not (params.model == "ankle" and right == TOE):
-        raise ValueError(f"right = {right!r} is not a contact of model {params.model!r}")
-    rows = [("phase_l", "1", PHASE, False), ("y", "m", S.Y, False), ("vx", "m/s", S.VX, False),
-            ("vy", "m/s", S.VY, False), *_leg_slots(params, 1, right)]  # fmt: skip
-    anchor = "heel_l_rel" if left == FLAT else "foot_l_rel"
-    return EventSection(
-        *_columns(rows), (left, right), math.nan, params.stride_time_s, params.clock_phase0,
-        "touchdown", params, (anchor, "tau_l", "angle0_l"),
-    )  # fmt: skip
+    model = _model(params)
+    if kind is not None:
+        return Section.from_model(model, kind, params, **options)
+    errors = []
+    for name in model.sections:
+        try:
+            return Section.from_model(model, name, params, **options)
+        except ParameterError:
+            raise
+        except ValueError as exc:
+            errors.append(f"{name}: {exc}")
+    raise ValueError(f"no section of model {model.name!r} is valid: " + "; ".join(errors))
 
 
-def _columns(rows: list[tuple]) -> tuple[tuple, tuple, tuple, tuple]:
-    names, units, index, rel = zip(*rows, strict=True)
-    return tuple(names), tuple(units), tuple(int(i) for i in index), tuple(bool(r) for r in rel)
+def strobe_section(params: Any, *, phase: float | None = None) -> Section:
+    """The model's first stroboscopic section valid for ``params`` (at clock ``phase`` if
+    given, a fraction of the period).
 
-
-def _clock_dependence(p: WalkerParams) -> list[str]:
-    """Fields through which the bslip field would read the clock (empty: autonomous)."""
-    bad = []
-    if p.retraction_m != 0.0:
-        bad.append(f"retraction_m = {p.retraction_m}")
-    if not p.k_td_Npm == p.k_ss_Npm == p.k_po_Npm:
-        bad.append("k_td_Npm, k_ss_Npm, k_po_Npm differ")
-    if not p.zeta_td == p.zeta_ss == p.zeta_po:
-        bad.append("zeta_td, zeta_ss, zeta_po differ")
-    if not p.swing_instant:
-        bad.append("swing_instant = false")
-    if p.arm_block_end_phase > p.arm_block_start_phase:
-        bad.append("non-empty touchdown arming window")
-    if p.fp_feedback and p.startup_ramp_s + p.startup_hold_s > 0.0:
-        bad.append("fp_feedback with a desired-speed ramp")
-    return bad
-
-
-def apex_section(params: WalkerParams) -> EventSection:
-    """Apex of left single support, ``vy`` crossing zero downward (bslip).
-
-    Coordinates ``(y, energy, foot_l_rel)`` plus the swing leg's timer if touchdown
-    arming reads it (``arm_delay_s > 0``).
+    Raises
+    ------
+    ValueError
+        The model has no stroboscopic section valid for ``params`` (the model's reason).
     """
-    if params.model != "bslip":
-        raise ValueError(
-            f"model = {params.model!r}: the apex section is for the autonomous bslip; use "
-            "the strobe or touchdown section for the clock-driven models"
-        )
-    bad = _clock_dependence(params)
-    if bad:
-        raise ValueError(
-            "the bslip field reads the clock (" + "; ".join(bad) + "), so an apex section "
-            "would need a phase coordinate; restore the preset's values"
-        )
-    rows = [("y", "m", S.Y, False), ("energy", "J", ENERGY, False),
-            ("foot_l_rel", "m", S.L_ANCHOR, True), *_leg_slots(params, 1, SWING)]  # fmt: skip
-    return EventSection(
-        *_columns(rows), (STANCE, SWING), math.nan, params.stride_time_s, params.clock_phase0,
-        "apex", params, ("vy", "vx"),
-    )  # fmt: skip
-
-
-def make_section(params: WalkerParams, kind: str | None = None) -> Section:
-    """Section ``kind`` (``strobe``, ``touchdown``, ``apex``); default: strobe for the
-    clock-driven models, apex for bslip."""
-    if kind is None:
-        kind = "apex" if params.model == "bslip" else "strobe"
-    if kind == "strobe":
-        return strobe_section(params)
-    if kind == "touchdown":
-        return touchdown_section(params)
-    if kind == "apex":
-        return apex_section(params)
-    raise ValueError(f"section = {kind!r} is not valid; choose strobe, touchdown or apex")
+    model = _model(params)
+    options = {} if phase is None else {"phase": phase}
+    errors = []
+    for name, s in model.sections.items():
+        if isinstance(s, _if.EventSection):
+            continue
+        try:
+            sec = Section.from_model(model, name, params, **options)
+        except ParameterError:
+            raise
+        except (ValueError, TypeError) as exc:
+            errors.append(str(exc))
+            continue
+        if sec.stroboscopic:
+            return sec
+    raise ValueError(errors[0] if errors else f"model {model.name!r} has no stroboscopic "
+                     "section (a clock-driven model declares a StrobeSection)")  # fmt: skip

@@ -45,6 +45,17 @@ tuple of int`` and ``encode(parts) -> mode`` when a mode is a tuple of per-leg c
 (default: the mode itself, ``(mode,)``); and the engine hooks
 listed in :data:`HOOKS` (each a single-source function; absent hooks get neutral defaults).
 
+Optional names read by the return map and the orbit tools (plain Python, listed in
+:data:`MAP_HOOKS`): ``POSITION`` (index of the state entry that is the forward position, m;
+mean speeds are its advance over the return time; default: no speed), ``starts(params)`` ->
+dict ``{name: (t0, y0, mode0)}`` or ``(t0, y0, mode0, params)`` (the states orbit searches
+walk from, tried in order; default ``{"start": start(params)}``), ``settle_periods(params)``
+-> int (the section crossing from which the map no longer depends on a start-up schedule;
+default 0), ``mirror(y) -> y`` with ``mirror_mode(mode) -> mode`` (the left/right mirror of a
+symmetric biped: the step map), and ``freeze(params, events) -> (params, info)`` (the
+model's feedback frozen at its values along one period of an orbit, ``events`` its event log;
+without it the model has no feedback to switch off).
+
 Load a module with :func:`load_model`; a module that lacks a name, or defines it wrongly,
 raises :class:`ModelError` naming it.
 """
@@ -70,6 +81,7 @@ from fowalk.model.params import ParameterError, Range
 
 __all__ = [
     "HOOKS",
+    "MAP_HOOKS",
     "REQUIRED",
     "EventSection",
     "Guard",
@@ -294,27 +306,59 @@ class EventSection:
     params) -> (t, y, mode)`` rebuilds the full state after the event from them (the other
     entries follow from the event's constraint and the parameters). ``count``: the map
     returns at the ``count``-th firing (2 for a stride of a two-legged step map).
+
+    The optional fields describe charts that are not a plain choice of state entries:
+    ``project(t, y, params) -> z`` (then ``coords`` are free names: a clock phase, an
+    energy, a position relative to the mass), ``units``, ``scales(params)`` (typical size of
+    each coordinate: finite-difference steps), ``time(n, z, params)`` (the time of the
+    crossing in period ``n``; default the lift's time), ``conserved`` (coordinates that
+    are first integrals: Newton holds them, their multiplier 1 is structural),
+    ``guard(t, y, p)`` (the section is not an engine event but the downward zero of this
+    function in the lift's mode, located on the flow after the mode is entered),
+    ``guess(params) -> z`` (a section point to start orbit searches from when no walk gets
+    there), ``max_time(params)`` (s, the longest return time before the map gives up;
+    default 10 s), ``mode`` (the mode on the section; default: the lift's) and ``info``
+    (model-specific chart data, e.g. state indices).
     """
 
     name: str
     event: str
     coords: tuple[str, ...]
-    lift: Callable[[_np.ndarray, Any], tuple[float, _np.ndarray, int]]
+    lift: Callable[..., tuple[float, _np.ndarray, int]]
     leg: int = -1
     count: int = 1
+    project: Callable[..., _np.ndarray] | None = None
+    units: tuple[str, ...] = ()
+    scales: Callable[[Any], _np.ndarray] | None = None
+    time: Callable[..., float] | None = None
+    conserved: tuple[str, ...] = ()
+    guard: Callable[..., float] | None = None
+    guess: Callable[[Any], _np.ndarray] | None = None
+    max_time: Callable[[Any], float] | None = None
+    mode: int | None = None
+    info: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class StrobeSection:
     """A stroboscopic section of a clock-driven model: the state at clock phase ``phase``
     of each period ``period(params)`` (s), in mode ``mode``; ``coords`` and ``lift`` as in
-    :class:`EventSection` (``lift`` returns the section time)."""
+    :class:`EventSection` (``lift`` returns the section time), and the same optional
+    fields (``project``, ``units``, ``scales``, ``time``, ``conserved``, ``mode``,
+    ``info``)."""
 
     name: str
     period: Callable[[Any], float]
     phase: float
     coords: tuple[str, ...]
-    lift: Callable[[_np.ndarray, Any], tuple[float, _np.ndarray, int]]
+    lift: Callable[..., tuple[float, _np.ndarray, int]]
+    project: Callable[..., _np.ndarray] | None = None
+    units: tuple[str, ...] = ()
+    scales: Callable[[Any], _np.ndarray] | None = None
+    time: Callable[..., float] | None = None
+    conserved: tuple[str, ...] = ()
+    mode: int | None = None
+    info: dict = field(default_factory=dict)
 
 
 #: Names every model module must define.
@@ -336,6 +380,20 @@ HOOKS = {
     "switch_before": "switch_before(p, out): the parameters before the switch into out",
     "guard_values": "guard_values(t, y, p, mode, n, gids, out): the values of guards gids[:n] "
     "at once (a faster equal of evaluating each); default: each in turn",
+}
+
+
+#: Optional plain-Python names read by the return map and orbit tools (module doc).
+MAP_HOOKS = {
+    "POSITION": "int: index of the forward position (m) in the state; speeds are its advance",
+    "starts": "starts(params) -> {name: (t0, y0, mode0) or (t0, y0, mode0, params)}: the "
+    "states orbit searches walk from, in order; default {'start': start(params)}",
+    "settle_periods": "settle_periods(params) -> int: the first section crossing after any "
+    "start-up schedule (the map starts there); default 0",
+    "mirror": "mirror(y) -> y: the state with the legs' roles swapped (symmetric bipeds)",
+    "mirror_mode": "mirror_mode(mode) -> mode: the mode with the legs' roles swapped",
+    "freeze": "freeze(params, events) -> (params, info): the feedback frozen at its values "
+    "along one period of an orbit (events: that period's event log); default: no feedback",
 }
 
 
@@ -501,12 +559,12 @@ def _check_tables(m: Model) -> None:
                     continue  # a factory: checked when it is built
                 raise ModelError(f"{m.name}: SECTIONS entry {s!r} is not a section")
             bad = [c for c in s.coords if c not in m.state.__members__]
-            if bad:
+            if bad and s.project is None:
                 raise ModelError(
                     f"{m.name}: section {s.name!r} names state entries {bad} that are not in "
                     f"State ({', '.join(m.state.__members__)})"
                 )
-            if isinstance(s, EventSection) and s.event not in events:
+            if isinstance(s, EventSection) and s.guard is None and s.event not in events:
                 raise ModelError(
                     f"{m.name}: section {s.name!r} is at event {s.event!r}, which no guard "
                     f"fires (events: {', '.join(sorted(events))})"

@@ -125,3 +125,16 @@ TRANSITIONS = {v: t for v, (_, t) in _TABLES.items()}
 
 __all__ = ["GUARDS", "NAME", "PRESETS", "SECTIONS", "TRANSITIONS", "Mode", "decode", "encode",
            "flow", "start"]  # fmt: skip
+
+# ---------------------------------------------------------------------------------------
+# Return-map declarations: the forward position, the starts of orbit searches, the
+# settling of the start-up ramp, the leg mirror and the foot-placement freeze
+# (fowalk.model.walker_sections; read by fowalk.maps and fowalk.stability)
+# ---------------------------------------------------------------------------------------
+from fowalk.model.walker_sections import freeze as freeze  # noqa: E402
+from fowalk.model.walker_sections import mirror as mirror  # noqa: E402
+from fowalk.model.walker_sections import mirror_mode as mirror_mode  # noqa: E402
+from fowalk.model.walker_sections import settle_periods as settle_periods  # noqa: E402
+from fowalk.model.walker_sections import starts as starts  # noqa: E402
+
+POSITION = int(eq.S.X)

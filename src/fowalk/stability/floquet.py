@@ -1,19 +1,28 @@
-"""Floquet multipliers of a periodic gait by finite differences of the stride map.
+"""Floquet multipliers of a periodic gait of any model by finite differences of its
+return map.
 
 The Jacobian comes from central finite differences of the return map with a step-size
 study: the multipliers are computed for several steps and the step whose result agrees
 best with its neighbours is reported, with the spread as the error estimate.
 
-"With foot-placement feedback" is the map of the placement law; "without" freezes the
-placement at the orbit's own touchdown value (:func:`fowalk.stability.orbits.frozen_placement`):
-the same orbit, a different map.
+"With feedback" is the model's own map (the walker: with its foot-placement law);
+"without" freezes the feedback at its values along the orbit (the model's ``freeze``
+declaration, :func:`fowalk.stability.orbits.frozen_placement`): the same orbit, a
+different map. A model without feedback gives :attr:`Status.NOT_AVAILABLE` for
+``feedback=False``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from fowalk.stability.orbits import Orbit, StrideFailed, frozen_placement, map_jacobian
+from fowalk.stability.orbits import (
+    NoFeedback,
+    Orbit,
+    StrideFailed,
+    frozen_placement,
+    map_jacobian,
+)
 from fowalk.stability.results import MultiplierResult, Status, _sorted_eigs, pairing_distance
 
 __all__ = ["fd_multipliers"]
@@ -35,7 +44,8 @@ def fd_multipliers(
     ----------
     orbit : Orbit
     feedback : bool
-        Foot-placement feedback on, or frozen at the orbit's touchdown value.
+        The model's feedback on, or frozen at its values along the orbit (the walker's
+        foot placement at the orbit's touchdown value).
     steps : tuple of float
         Relative steps of the study (scaled by :attr:`Section.scales`).
     engine : str
@@ -47,7 +57,8 @@ def fd_multipliers(
     -------
     MultiplierResult
         ``step``, ``step_study`` and ``spread`` describe the step study; a stride that
-        fails gives :attr:`Status.STRIDE_FAILED`.
+        fails gives :attr:`Status.STRIDE_FAILED`, ``feedback=False`` on a model without
+        feedback :attr:`Status.NOT_AVAILABLE`.
     """
     params, info = orbit.params, {}
     try:
@@ -57,6 +68,9 @@ def fd_multipliers(
             h: map_jacobian(orbit.z, params, orbit.section, step=h, engine=engine, rtol=rtol)
             for h in steps
         }
+    except NoFeedback as exc:
+        return MultiplierResult.failure("fd", Status.NOT_AVAILABLE, str(exc), orbit.section,
+                                        feedback, info=info)  # fmt: skip
     except StrideFailed as exc:
         return MultiplierResult.failure("fd", Status.STRIDE_FAILED, str(exc), orbit.section,
                                         feedback, info=info)  # fmt: skip

@@ -48,8 +48,11 @@ def multipliers(
     method : {"fd", "saltation", "shooting"}
         A key of :data:`METHODS`.
     feedback : bool
-        Foot-placement feedback on, or frozen at the orbit's own touchdown value
-        (:func:`fowalk.stability.orbits.frozen_placement`).
+        The model's feedback on, or frozen at its values along the orbit (the model's
+        ``freeze`` declaration, :func:`fowalk.stability.orbits.frozen_placement`; the
+        walker: foot placement at the orbit's own touchdown value). On a model without
+        feedback ``feedback=False`` is a result with
+        :attr:`~fowalk.stability.results.Status.NOT_AVAILABLE`.
     **options
         Keyword options of the implementation (e.g. ``steps`` and ``engine`` for ``"fd"``,
         ``rtol`` for all).

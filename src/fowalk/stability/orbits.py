@@ -1,53 +1,69 @@
-"""Periodic gaits as fixed points of the return map: Newton on ``P(z) - z``.
+"""Periodic gaits as fixed points of the return map: Newton on ``P(z) - z``, for any model.
 
 The orbit problem is the residual ``r(z) = P(z) - z`` that must vanish; Newton uses a
 central finite-difference Jacobian of ``P`` (steps scaled by :attr:`Section.scales`).
-On the bslip apex section the orbits form a one-parameter family (energy is conserved,
-``DP - I`` is singular); Newton then keeps the energy of the initial guess fixed
-(``fix``) and solves the remaining coordinates in the least-squares sense.
-:func:`frozen_placement` turns an orbit's foot placement into a constant, which gives the
-same orbit under a different map (foot placement without feedback).
+Where the section has coordinates that are first integrals (``Section.conserved``: the
+bslip apex energy) the orbits form a family and ``DP - I`` is singular; Newton then keeps
+those coordinates at the initial guess (``fix``) and solves the remaining ones in the
+least-squares sense. The initial guess comes from walking the model from its starts
+(``starts(params)`` of the model module, else its ``start``), or from the section's own
+guess. :func:`frozen_placement` applies the model's ``freeze`` declaration (the walker:
+foot placement frozen at the orbit's own touchdown value), which gives the same orbit under
+a different map; a model without one has no feedback to switch off (:class:`NoFeedback`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import enum
+import inspect
 from dataclasses import dataclass
 
 import numpy as np
 
-from fowalk.maps.returnmap import crossing_index, stride_map
-from fowalk.maps.section import ENERGY, EventSection, Section, make_section, strobe_section
-from fowalk.model.backend import build
-from fowalk.model.equations import STANCE, SWING, Contact, S
-from fowalk.model.hybrid import midstride_state
-from fowalk.model.params import WalkerParams, on_gait
+from fowalk.maps.returnmap import (
+    _is_section_event,
+    _one_crossing,
+    crossing_index,
+    final_mode,
+    mode_after,
+    mode_arg,
+    section_start,
+    stride_map,
+)
+from fowalk.maps.section import EventSection, Section, make_section
 from fowalk.sim.api import simulate
-from fowalk.sim.reference import simulate_reference
 
 __all__ = [
-    "GEYER_ENERGY_J",
+    "NoFeedback",
     "Orbit",
     "OrbitStatus",
+    "SectionModeMismatch",
     "StrideFailed",
+    "design_gait",
     "find_orbit",
     "frozen_placement",
     "guess_section",
     "initial_guess",
     "map_jacobian",
+    "on_section",
 ]
-
-_py = build("python")
-
-#: System energy of the bslip walking orbit of Geyer, Seyfarth & Blickhan (2006), J.
-GEYER_ENERGY_J = 816.0
-#: Apex forward speed (m/s) of the symmetric guess at that energy (Geyer et al.: ~1.1 m/s).
-GEYER_APEX_SPEED = 1.1
 
 
 class StrideFailed(RuntimeError):
     """A stride of the return map did not return to the section (a fall, a wrong mode)."""
+
+
+class NoFeedback(NotImplementedError):
+    """The model declares no ``freeze``: it has no feedback to switch off."""
+
+
+class SectionModeMismatch(RuntimeError):
+    """The walk crosses the section's event in another mode (``mode``) than the section's."""
+
+    def __init__(self, message: str, mode: int) -> None:
+        super().__init__(message)
+        self.mode = int(mode)
 
 
 class OrbitStatus(enum.Enum):
@@ -69,9 +85,16 @@ class OrbitStatus(enum.Enum):
         return self is OrbitStatus.CONVERGED
 
 
+def _mode_parts(section: Section) -> list[str]:
+    """The mode on the section as lower-case part names (the walker: ``["flat", "swing"]``)."""
+    name = section.model.mode(section.mode).name.lower()
+    k = len(section.contacts)
+    return name.split("_") if k > 1 and name.count("_") == k - 1 else [name]
+
+
 @dataclass(frozen=True)
 class Orbit:
-    """A periodic gait: fixed point ``z`` of the stride map on ``section``.
+    """A periodic gait: fixed point ``z`` of the return map on ``section``.
 
     ``status`` (:class:`OrbitStatus`) says how the solver ended; by default it follows
     ``converged`` (a stride failure is given explicitly).
@@ -79,14 +102,14 @@ class Orbit:
 
     z: np.ndarray
     section: Section
-    params: WalkerParams
+    params: object
     converged: bool
     residual: float  # max |P(z) - z|
     iterations: int
     speed_mps: float
     message: str
     return_time: float = float("nan")  # s between crossings (varies on event sections)
-    fixed: tuple[str, ...] = ()  # coordinates Newton held fixed (bslip: energy)
+    fixed: tuple[str, ...] = ()  # coordinates Newton held fixed (conserved ones)
     status: OrbitStatus | None = None
 
     def __post_init__(self) -> None:
@@ -96,9 +119,11 @@ class Orbit:
 
     @property
     def period_s(self) -> float:
+        """Return time (s): the map's, else the section's period."""
         return self.return_time if np.isfinite(self.return_time) else self.section.period
 
     def to_dict(self) -> dict:
+        """The orbit as plain JSON-able data."""
         sec = self.section
         event = isinstance(sec, EventSection)
         return {
@@ -112,7 +137,7 @@ class Orbit:
                 "names": list(sec.names),
                 "units": list(sec.units),
                 "phase": None if event else sec.phase,
-                "contacts": [Contact(int(c)).name.lower() for c in sec.contacts],
+                "contacts": _mode_parts(sec),
                 "derived": list(sec.derived) if event else [],
                 "fixed_point": [float(v) for v in self.z],
                 "held_fixed_by_newton": list(self.fixed),
@@ -122,21 +147,32 @@ class Orbit:
         }
 
 
-def _walk(params, t0, y0, c0, duration, rtol, engine):
-    """Walk from ``(t0, y0, c0)`` (``y0 = None``: standing) with the chosen engine."""
-    return simulate(params, y0, c0, engine=engine, t0=t0, duration=duration, rtol=rtol, atol=rtol)
+def _walk(params, t0, y0, mode0, duration, rtol, engine):
+    """Walk from ``(t0, y0, mode0)`` with the chosen engine."""
+    from fowalk.model.registry import model_of
+
+    m0 = mode_arg(model_of(params), mode0)
+    return simulate(params, y0, m0, engine=engine, t0=t0, duration=duration, rtol=rtol, atol=rtol)
 
 
-def _starts(params: WalkerParams, start: str):
-    if start == "standing":
-        return 0.0, None, None
-    if start == "midstride":
-        return midstride_state(params)
-    raise ValueError(f"start = {start!r} is not valid; choose auto, standing or midstride")
+def starts(params) -> dict[str, tuple]:
+    """The model's starts of orbit searches: ``{name: (t0, y0, mode0, params)}``, in order
+    (its ``starts(params)``, else ``{"start": start(params)}``)."""
+    from fowalk.model.registry import model_of
+
+    model = model_of(params)
+    fn = getattr(model.module, "starts", None)
+    raw = {"start": model.start(params)} if fn is None else dict(fn(params))
+    out = {}
+    for name, st in raw.items():
+        t0, y0, m0, *rest = st
+        out[name] = (float(t0), np.asarray(y0, dtype=float), int(model.encode(m0)),
+                     rest[0] if rest else params)  # fmt: skip
+    return out
 
 
 def initial_guess(
-    params: WalkerParams,
+    params,
     section: Section,
     *,
     start: str = "auto",
@@ -144,130 +180,139 @@ def initial_guess(
     rtol: float = 1e-9,
     engine: str = "fast",
 ) -> np.ndarray:
-    """Section state after walking ``duration`` s from standing (or from mid-stride).
+    """Section state after walking ``duration`` s from one of the model's starts.
 
-    The standing start is the documented start-up of ``docs/model.md``; its end state is
-    the steady gait the orbit solver refines. ``start="auto"`` tries standing, then the
-    mid-stride start of :func:`fowalk.model.hybrid.midstride_state`; on the apex section it
-    falls back to the symmetric apex (foot under the mass) at the Geyer energy
-    :data:`GEYER_ENERGY_J` with apex speed :data:`GEYER_APEX_SPEED` (``start="apex"``).
-    On an event section the last crossing of the walk is taken (for the apex, the
-    sample of left single support nearest to ``vy = 0`` from above: Newton refines it).
+    The walker's standing start is the documented start-up of ``docs/model.md``; its end
+    state is the steady gait the orbit solver refines. ``start="auto"`` tries every start
+    of :func:`starts` in order, then the section's own guess (the walker's apex: the
+    symmetric apex at the Geyer energy); ``start`` may also name one of them (the
+    section's guess by ``"guess"`` or by the section's name). On an event section the
+    last crossing of the walk is taken (for a section with its own guard, the sample in
+    the section's mode nearest to the guard's downward zero: Newton refines it).
+
+    Raises
+    ------
+    RuntimeError
+        No start gives a guess (the reasons joined); :class:`SectionModeMismatch` if the
+        walk crosses the event in another mode than the section's.
+    ValueError
+        ``start`` is not a start of the model.
     """
+    st = starts(params)
+    has_guess = getattr(section.spec, "guess", None) is not None
     if start == "auto":
-        starts = ["standing", "midstride"] + (["apex"] if section.kind == "apex" else [])
-        errors = []
-        for st in starts:
+        errors, mismatch = [], None
+        for name in [*st, *(["guess"] if has_guess else [])]:
             try:
-                return initial_guess(params, section, start=st, duration=duration, rtol=rtol,
+                return initial_guess(params, section, start=name, duration=duration, rtol=rtol,
                                      engine=engine)  # fmt: skip
+            except SectionModeMismatch as exc:
+                mismatch = mismatch or exc
+                errors.append(str(exc))
             except RuntimeError as exc:
                 errors.append(str(exc))
+        if mismatch is not None:
+            raise mismatch
         raise RuntimeError("; ".join(errors))
-    if start == "apex":
-        if section.kind != "apex":
-            raise ValueError("start = 'apex' is only for the apex section")
-        return _apex_guess(params, section)
-    t0, y0, c0 = _starts(params, start)
-    if start == "midstride":
-        # the start-up speed ramp is for standing starts; after the ramp both give one map
-        params = on_gait(params)
+    if has_guess and start in ("guess", section.name):
+        return section.guess()
+    if start not in st:
+        valid = ", ".join(["auto", *st, *(["guess"] if has_guess else [])])
+        raise ValueError(f"start = {start!r} is not valid; choose {valid}")
+    t0, y0, m0, p = st[start]
     if isinstance(section, EventSection):
-        return _event_guess(params, section, start, t0, y0, c0, duration, rtol, engine)
-    n = max(crossing_index(params), int(np.ceil((t0 + duration) / section.period)))
-    r = _walk(params, t0, y0, c0, section.time(n) - t0, rtol, engine)
-    if not r.ok or r.contacts_final != tuple(section.contacts):
+        return _event_guess(p, section, start, t0, y0, m0, duration, rtol, engine)
+    n = max(crossing_index(p), int(np.ceil((t0 + duration) / section.period)))
+    r = _walk(p, t0, y0, m0, section.time(n) - t0, rtol, engine)
+    if not r.ok or final_mode(section.model, r) != section.mode:
+        mode = section.model.mode(final_mode(section.model, r)).name
         raise RuntimeError(
             f"no initial guess: walking from the {start} start ended with {r.status.value} "
-            f"({r.message}) in contacts {r.contacts_final}"
+            f"({r.message}) in mode {mode}"
         )
-    return section.from_state(r.y_final)
+    return section.from_state(r.y_final, float(r.t[-1]))
 
 
-def _event_guess(params, section, start, t0, y0, c0, duration, rtol, engine) -> np.ndarray:
-    r = _walk(params, t0, y0, c0, duration, rtol, engine)
+def _sample_modes(model, r) -> np.ndarray:
+    modes = getattr(r, "modes", None)
+    if modes is not None:
+        return np.asarray(modes, dtype=int)
+    return np.array([model.encode(tuple(int(c) for c in row)) for row in r.contacts])
+
+
+def _event_guess(params, section, start, t0, y0, m0, duration, rtol, engine) -> np.ndarray:
+    model = section.model
+    r = _walk(params, t0, y0, m0, duration, rtol, engine)
     what = f"walking from the {start} start ended with {r.status.value} ({r.message})"
     if not r.ok:
         raise RuntimeError(f"no initial guess: {what}")
-    if section.kind == "touchdown":
-        tds = r.events_of("touchdown", leg=0)
-        if not tds:
-            raise RuntimeError(f"no initial guess: {what} without a left touchdown")
-        e = tds[-1]
-        if tuple(e.contacts_after) != tuple(section.contacts):
-            found = tuple(Contact(int(c)).name for c in e.contacts_after)
-            raise RuntimeError(
-                f"no initial guess: the walk's left touchdowns land in contacts {found}, the "
-                f"section is for {tuple(Contact(int(c)).name for c in section.contacts)} "
-                "(build it with touchdown_section(params, right=...) or guess_section)"
+    if section.guard is None:
+        hits = [e for e in r.events if _is_section_event(e, section)]
+        if not hits:
+            raise RuntimeError(f"no initial guess: {what} without a {section.event} event")
+        e = hits[-1]
+        m = mode_after(model, e)
+        if m != section.mode:
+            raise SectionModeMismatch(
+                f"no initial guess: the walk's {section.event} events land in mode "
+                f"{model.mode(m).name}, the section is for {model.mode(section.mode).name} "
+                "(build it with make_section(params, name, mode=...) or guess_section)",
+                m,
             )
         return section.coords(e.t, e.y_after)
-    # apex: single-support samples (left stance, right swing) where vy changes sign
-    ss = np.all(r.contacts == np.array([STANCE, SWING]), axis=1)
-    vy = r.y[:, S.VY]
-    k = np.flatnonzero(ss[:-1] & ss[1:] & (vy[:-1] > 0.0) & (vy[1:] <= 0.0))
+    # a section guard: samples in the section's mode where the guard changes sign downward
+    inside = _sample_modes(model, r) == section.mode
+    g = np.array([float(section.guard(t, y, params)) for t, y in zip(r.t, r.y, strict=True)])
+    k = np.flatnonzero(inside[:-1] & inside[1:] & (g[:-1] > 0.0) & (g[1:] <= 0.0))
     if k.size == 0 or r.t[k[-1]] < r.t[-1] - 5.0:
-        raise RuntimeError(f"no initial guess: {what} without a recent apex in left single "
-                           "support")  # fmt: skip
+        raise RuntimeError(f"no initial guess: {what} without a recent {section.name} "
+                           f"crossing in mode {model.mode(section.mode).name}")  # fmt: skip
     i = int(k[-1])
     return section.coords(r.t[i], r.y[i])
 
 
-def _apex_guess(params: WalkerParams, section: Section) -> np.ndarray:
-    """Symmetric apex at GEYER_ENERGY_J: foot under the mass, vx = GEYER_APEX_SPEED."""
-    from scipy.optimize import brentq
-
-    from fowalk.maps.section import energy
-
-    def miss(yy: float) -> float:
-        y = np.zeros(len(S))
-        y[S.Y], y[S.VX] = yy, GEYER_APEX_SPEED
-        return energy(params, y, section.contacts) - GEYER_ENERGY_J
-
-    # the upper root: between the static equilibrium L0 - m g / k (minimum of the energy
-    # at fixed speed) and the rest length
-    L0 = params.leg_length_m
-    y_ap = brentq(miss, L0 - params.weight_N / params.k_ss_Npm, L0)
-    z = np.zeros(section.dim)
-    z[section.names.index("y")] = y_ap
-    z[section.names.index("energy")] = GEYER_ENERGY_J
-    return z
+def _takes_mode(model, name: str) -> bool:
+    s = model.sections[name]
+    try:
+        return callable(s) and "mode" in inspect.signature(s).parameters
+    except (TypeError, ValueError):
+        return False
 
 
 def guess_section(
-    params: WalkerParams,
+    params,
     kind: str | None = None,
     *,
     start: str = "auto",
     engine: str = "fast",
     rtol: float = 1e-9,
 ) -> tuple[Section, np.ndarray]:
-    """The section ``kind`` (:func:`fowalk.maps.section.make_section`) and an initial guess on
-    it; for ``touchdown`` the right leg's contact at the crossing is taken from the walk.
-    """
-    from fowalk.maps.section import touchdown_section
+    """The section ``kind`` (:func:`fowalk.maps.section.make_section`) and an initial guess
+    on it. If the walk crosses the section's event in another mode and the model's section
+    factory takes a ``mode`` (the walker's touchdown: the right leg's contact), the
+    section is rebuilt for the walk's mode.
 
+    Raises
+    ------
+    RuntimeError
+        No guess (the reason).
+    """
     section = make_section(params, kind)
-    if section.kind != "touchdown":
+    try:
         return section, initial_guess(params, section, start=start, engine=engine, rtol=rtol)
-    errors = []
-    for right in (None, Contact.TOE, Contact.SWING, Contact.FLAT, Contact.STANCE):
+    except SectionModeMismatch as exc:
+        if not _takes_mode(section.model, section.name):
+            raise
         try:
-            sec = touchdown_section(params, right)
-        except ValueError:
-            continue
-        try:
-            return sec, initial_guess(params, sec, start=start, engine=engine, rtol=rtol)
-        except RuntimeError as exc:
-            errors.append(str(exc))
-            if "land in contacts" not in str(exc):
-                break
-    raise RuntimeError(errors[-1] if errors else "no touchdown section for this model")
+            sec = make_section(params, section.name, mode=exc.mode)
+        except ValueError as bad:
+            raise RuntimeError(f"{exc} ({bad})") from None
+    return sec, initial_guess(params, sec, start=start, engine=engine, rtol=rtol)
 
 
 def map_jacobian(
     z: np.ndarray,
-    params: WalkerParams,
+    params,
     section: Section,
     *,
     step: float = 1e-6,
@@ -302,8 +347,8 @@ def map_jacobian(
 
 
 def find_orbit(
-    params: WalkerParams,
-    section: Section | None = None,
+    params,
+    section: Section | str | None = None,
     z0: np.ndarray | None = None,
     *,
     tol: float = 1e-10,
@@ -318,25 +363,49 @@ def find_orbit(
 
     Parameters
     ----------
-    params : WalkerParams
-    section : Section, optional
-        Default :func:`fowalk.maps.section.make_section`: stroboscopic at phase 0.3 for the
-        clock-driven models, apex for bslip.
-    z0 : ndarray, optional (default: :func:`initial_guess` from ``start``, with ``engine``)
+    params : ModelParams
+    section : Section or str, optional
+        The section, or its name in the model's ``SECTIONS``; default: the model's first
+        section valid for ``params`` (:func:`fowalk.maps.section.make_section`; the walker:
+        stroboscopic at phase 0.3 for the clock-driven models, apex for bslip). Without
+        ``z0`` a section given by name (or the default) is rebuilt for the mode the walk
+        crosses it in (:func:`guess_section`).
+    z0 : ndarray, shape (dim,), optional
+        Initial guess (default: :func:`initial_guess` from ``start``, with ``engine``).
     tol : float
-        Convergence when ``max |P(z) - z| <= tol`` (energy rows divided by ``m g L0``).
+        Convergence when ``max |P(z) - z| / scales <= tol``.
+    max_iter, step, engine, rtol
+        Newton iterations, relative finite-difference step, engine and tolerance of the
+        strides.
     fix : tuple of str, optional
-        Coordinates held at their ``z0`` value (default: ``("energy",)`` on a section with
-        an energy coordinate, where the orbits form a family; else none). The Newton step
-        of the others solves all residual rows in the least-squares sense.
+        Coordinates held at their ``z0`` value (default: the section's ``conserved``
+        ones, where the orbits form a family; else none). The Newton step of the others
+        solves all residual rows in the least-squares sense.
+    start : str
+        Start of the initial guess (:func:`initial_guess`).
+
+    Returns
+    -------
+    Orbit
+        A stride that fails is :attr:`OrbitStatus.STRIDE_FAILED` with its reason.
+
+    Raises
+    ------
+    RuntimeError
+        No initial guess (no start walks to the section).
     """
-    section = make_section(params) if section is None else section
-    if z0 is None:
-        z = initial_guess(params, section, start=start, engine=engine)
+    if z0 is None and not isinstance(section, Section):
+        section, z = guess_section(params, section, start=start, engine=engine)
     else:
-        z = np.array(z0, dtype=float)
+        if not isinstance(section, Section):
+            section = make_section(params, section)
+        if z0 is None:
+            z = initial_guess(params, section, start=start, engine=engine)
+        else:
+            z = np.array(z0, dtype=float)
     if fix is None:
-        fix = tuple(n for n, i in zip(section.names, section.index, strict=True) if i == ENERGY)
+        fix = section.conserved
+    fix = tuple(fix)
     free = [k for k, n in enumerate(section.names) if n not in fix]
     w = 1.0 / section.scales
     res = np.inf
@@ -374,34 +443,39 @@ def find_orbit(
                  fixed=fix)  # fmt: skip
 
 
-def frozen_placement(orbit: Orbit, *, rtol: float = 1e-11) -> tuple[WalkerParams, dict]:
-    """Parameters with foot placement frozen at the orbit's own touchdown value.
+def frozen_placement(orbit: Orbit, *, rtol: float = 1e-11) -> tuple[object, dict]:
+    """Parameters with the model's feedback frozen at its values along the orbit.
 
-    The placement law is evaluated at each touchdown of one stride of the orbit; the
-    frozen target is their mean (the two legs' values differ only by the orbit's
-    asymmetry, returned in ``info``). The orbit is unchanged: the massless swing leg
-    only matters where it lands.
+    One period of the orbit is run (reference engine: its events define the frozen
+    values, as for the saltation product, which continues from that engine's states,
+    whatever engine runs the map) and the model's ``freeze(params, events)`` declaration
+    is applied (the walker: foot placement frozen at the mean of the placement targets at
+    the orbit's touchdowns; ``info`` gives both legs' values and their asymmetry). The
+    orbit is unchanged; the map is another.
+
+    Raises
+    ------
+    NoFeedback
+        The model declares no ``freeze`` (it has no feedback to switch off).
+    StrideFailed
+        The orbit's period does not return to the section.
     """
-    p = orbit.params
-    # the reference engine's touchdowns define the frozen value (as for the saltation
-    # product, which continues from that engine's states), whatever engine runs the map
-    m = stride_map(orbit.z, p, orbit.section, engine="reference", rtol=rtol, keep=True)
-    pv = p.vector()
-    vals = {}
-    for e in m.result.events:
-        if e.name == "touchdown":
-            vals["lr"[e.leg]] = float(_py.placement_target(e.t, e.y_before, pv))
-    dx = float(np.mean(list(vals.values())))
-    info = {
-        "touchdown_dx_m": vals,
-        "frozen_dx_m": dx,
-        "asymmetry_m": float(np.ptp(list(vals.values()))),
-    }
-    return dataclasses.replace(p, fp_feedback=False, fp_frozen_dx_m=dx), info
+    p, sec = orbit.params, orbit.section
+    freeze = getattr(sec.model.module, "freeze", None)
+    if freeze is None:
+        raise NoFeedback(f"model {sec.model.name!r} has no feedback to switch off (it declares "
+                         "no freeze(params, events))")  # fmt: skip
+    m = stride_map(orbit.z, p, sec, engine="reference", rtol=rtol, keep=True)
+    if m.result is None:
+        raise StrideFailed(f"the orbit's period did not return to the section: {m.message}")
+    try:
+        return freeze(p, m.result.events)
+    except RuntimeError as exc:
+        raise StrideFailed(str(exc)) from None
 
 
 def design_gait(
-    params: WalkerParams,
+    params,
     free: str,
     target_speed_mps: float,
     section: Section | None = None,
@@ -416,8 +490,9 @@ def design_gait(
     """Free one parameter and add one condition: the orbit whose mean speed is the target.
 
     Newton on the augmented residual ``[P(z; c) - z, v(z; c) - v_target]`` in the unknowns
-    ``(z, c)``, with ``c`` the float field ``free`` of :class:`WalkerParams` (for example
-    ``fp_offset_m``) and a central finite-difference Jacobian.
+    ``(z, c)``, with ``c`` the float field ``free`` of the parameters (for example the
+    walker's ``fp_offset_m``) and a central finite-difference Jacobian. The speed is the
+    advance of the model's ``POSITION`` over the return time.
 
     Returns
     -------
@@ -426,9 +501,9 @@ def design_gait(
     value : float
         The designed value of ``free``.
     """
-    if free not in {f.name for f in dataclasses.fields(WalkerParams)}:
-        raise ValueError(f"free = {free!r} is not a parameter of WalkerParams")
-    section = strobe_section(params) if section is None else section
+    if free not in {f.name for f in dataclasses.fields(type(params))}:
+        raise ValueError(f"free = {free!r} is not a parameter of {type(params).__name__}")
+    section = make_section(params) if section is None else section
     z = initial_guess(params, section) if z0 is None else np.array(z0, dtype=float)
     c = float(getattr(params, free))
     n = section.dim
@@ -465,27 +540,37 @@ def design_gait(
 
 
 def on_section(orbit: Orbit, section: Section, *, rtol: float = 1e-11, tol: float = 1e-10) -> Orbit:
-    """The same periodic gait on another section (strobe <-> touchdown), polished there.
+    """The same periodic gait on another section of its model, polished there.
 
-    One stride from the orbit's crossing is simulated (reference engine) and the first
-    crossing of ``section`` is taken as the initial guess of :func:`find_orbit`.
+    From the orbit's crossing the model is run (reference engine) to the first crossing
+    of ``section``, the initial guess of :func:`find_orbit`.
+
+    Raises
+    ------
+    RuntimeError
+        The gait does not reach ``section``.
     """
-    from fowalk.maps.returnmap import section_start
-
     p = orbit.params
     t0, y0 = section_start(orbit.z, p, orbit.section)
-    T = p.stride_time_s
-    if section.kind == "touchdown":
-        r = simulate_reference(p, y0, orbit.section.contacts, t0=t0, duration=3 * T, rtol=rtol,
-                     atol=rtol, max_strides=0, sample_dt=T)  # fmt: skip
-        z0 = section.coords(float(r.t[-1]), r.y_final)
-    elif section.kind == "strobe":
-        n = int(np.ceil(t0 / T - (section.phase - section.phase0) % 1.0 + 1e-9))
-        r = simulate_reference(p, y0, orbit.section.contacts, t0=t0, duration=section.time(n) - t0,
-                     rtol=rtol, atol=rtol, sample_dt=T)  # fmt: skip
-        z0 = section.from_state(r.y_final)
+    mode0 = orbit.section.mode
+    if isinstance(section, EventSection):
+        tr, _, msg = _one_crossing(y0, t0, mode0, p, section, "reference", rtol)
+        if tr is None:
+            raise RuntimeError(f"no crossing of the {section.name} section: {msg}")
+        z0 = section.coords(tr.t1, tr.y1)
     else:
-        raise ValueError(f"section kind {section.kind!r}: only strobe and touchdown convert")
-    if not r.ok:
-        raise RuntimeError(f"no crossing of the {section.kind} section: {r.message}")
+        T = section.period
+        n = int(np.ceil((t0 - section.time(0)) / T + 1e-9))
+        r = _walk_sampled(p, t0, y0, mode0, section.time(n) - t0, rtol, T)
+        if not r.ok:
+            raise RuntimeError(f"no crossing of the {section.name} section: {r.message}")
+        z0 = section.from_state(r.y_final, float(r.t[-1]))
     return find_orbit(p, section, z0, tol=tol, rtol=rtol)
+
+
+def _walk_sampled(params, t0, y0, mode0, duration, rtol, sample_dt):
+    from fowalk.model.registry import model_of
+
+    m0 = mode_arg(model_of(params), mode0)
+    return simulate(params, y0, m0, engine="reference", t0=t0, duration=duration, rtol=rtol,
+                    atol=rtol, sample_dt=sample_dt)  # fmt: skip

@@ -176,7 +176,8 @@ def verdict(multipliers: np.ndarray, section, *, zero_tol: float = ZERO_TOL) -> 
     ----------
     multipliers : array_like of complex, shape (dim,)
     section : Section
-        Its ``index`` tells whether it has a free energy coordinate.
+        Its ``conserved`` coordinates (a first integral: the bslip apex energy) give a
+        structural multiplier 1.
     zero_tol : float
         Moduli below it are structural zeros (:data:`ZERO_TOL`).
 
@@ -184,12 +185,10 @@ def verdict(multipliers: np.ndarray, section, *, zero_tol: float = ZERO_TOL) -> 
     -------
     StabilityVerdict
     """
-    from fowalk.maps.section import ENERGY
-
     mults = np.asarray(multipliers, dtype=complex).ravel()
     mods = np.abs(mults)
     structural: list[tuple[int, str]] = []
-    if ENERGY in tuple(section.index) and mults.size:
+    if tuple(getattr(section, "conserved", ())) and mults.size:
         structural.append((int(np.argmin(np.abs(mults - 1.0))), ENERGY_REASON))
     taken = {i for i, _ in structural}
     structural += [(int(i), ZERO_REASON) for i in np.flatnonzero(mods < zero_tol) if i not in taken]

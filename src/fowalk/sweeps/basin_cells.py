@@ -1,27 +1,27 @@
 """Walking and classifying the cells of a basin sweep (runs in the worker processes).
 
-Every cell is a start on the stroboscopic section: the fixed point with the two swept
-coordinates replaced by the cell's values. It is walked for ``K`` strides (left
-touchdowns) and classified by the states just after its last touchdowns
+Every cell is a start on the sweep's section (any section of any model): the fixed point
+with the two swept coordinates replaced by the cell's values. It is walked through ``K``
+returns to the section and classified by the section coordinates of its last crossings
 (:func:`classify`; the classes are described in :mod:`fowalk.sweeps.basins`).
 :class:`BasinCells` is the picklable ``evaluate`` that :func:`fowalk.sweeps.grid.run_grid`
-sends to the workers: plain data only (parameter dict, orbit reference, axis values).
+sends to the workers: plain data only (the model's name or file, parameter dict, section
+name and options, orbit reference, axis values).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from fowalk.model.equations import N_STATE, SWING, S
-from fowalk.model.params import WalkerParams
+from fowalk.sim.results import Outcome
 from fowalk.sweeps.grid import Grid
 
 __all__ = [
     "CLASSES",
     "MAX_PERIOD",
-    "TD_NAMES",
     "BasinCells",
     "classify",
     "walk_cells",
@@ -31,23 +31,24 @@ __all__ = [
 #: Cell classes, by code (``-1``: not computed yet).
 CLASSES = ("converged", "other_gait", "fell", "undecided")
 C_CONVERGED, C_OTHER, C_FELL, C_UNDECIDED = range(4)
-#: Longest period (strides) looked for in another gait.
+#: Longest period (returns) looked for in another gait.
 MAX_PERIOD = 4
-#: Touchdown coordinates compared with the orbit's (units: s, m, m/s, m/s, m, m).
-TD_NAMES = ("td_time", "y", "vx", "vy", "anchor_l_rel", "anchor_r_rel")
+#: Engine outcomes by code (the ``failure`` variable).
+OUTCOME_CODES = tuple(Outcome)
 
 
-def _td_coords(t: np.ndarray, y: np.ndarray, c: np.ndarray, t_ref: float, T: float) -> np.ndarray:
-    """Touchdown coordinates (..., 6) from times (...), states (..., N_STATE), contacts (..., 2).
-
-    The anchor of a leg in swing is a stale slot the future does not read: it is set to 0.
-    """
-    ph = (t - t_ref) / T
-    ph = (ph + 0.5) % 1.0 - 0.5
-    x = y[..., S.X]
-    al = np.where(c[..., 0] == SWING, 0.0, y[..., S.L_ANCHOR] - x)
-    ar = np.where(c[..., 1] == SWING, 0.0, y[..., S.R_ANCHOR] - x)
-    return np.stack([ph * T, y[..., S.Y], y[..., S.VX], y[..., S.VY], al, ar], axis=-1)
+def _crossing_coords(t: np.ndarray, y: np.ndarray, t_ref: float, T: float) -> np.ndarray:
+    """``(time offset, *coordinates)`` of crossings at times ``t`` (...) with coordinates
+    ``y`` (..., n). The time offset is the crossing time's distance from ``t_ref`` modulo
+    the clock period ``T`` (s), wrapped to ``[-T/2, T/2)``; 0 for a model without a clock
+    (``T`` not finite), whose crossing time does not matter."""
+    if math.isfinite(T):
+        ph = (t - t_ref) / T
+        ph = (ph + 0.5) % 1.0 - 0.5
+        dt = ph * T
+    else:
+        dt = np.zeros_like(np.asarray(t, dtype=float))
+    return np.concatenate([np.asarray(dt, dtype=float)[..., None], y], axis=-1)
 
 
 def classify(
@@ -62,46 +63,54 @@ def classify(
     strides: int,
     tol: float,
 ) -> dict[str, np.ndarray]:
-    """Classify M walks from their touchdown states.
+    """Classify M walks from their crossings 1..K of the section.
+
+    A crossing is compared by its time offset in the clock period (if the model has a
+    clock) and its coordinates, in the max-norm, and by its mode's parts.
 
     Parameters
     ----------
     td_t : ndarray, shape (M, K)
-        Times (s) of the left touchdowns 1..K (NaN where missing).
-    td_y : ndarray, shape (M, K, N_STATE)
-        States just after them.
-    td_c : ndarray of int, shape (M, K, 2)
-        Contacts just after them (-1 where missing).
+        Times (s) of the crossings 1..K (NaN where missing).
+    td_y : ndarray, shape (M, K, n)
+        Their coordinates (the section's; any vectors compared entry by entry).
+    td_c : ndarray of int, shape (M, K, k)
+        The parts of the mode at each crossing (-1 where missing).
     outcomes : ndarray of int, shape (M,)
-        Engine outcome codes (0 ok, see :data:`fowalk.sim.engine.OUTCOMES`).
+        Engine outcome codes (0 ok, in the order of :class:`fowalk.sim.results.Outcome`).
     speeds, times : ndarray, shape (M, K)
-        Mean forward speed (m/s) and duration (s) of each stride (touchdown to touchdown).
+        Mean forward speed (m/s) and duration (s) of each return.
     ref : dict
-        The orbit's left touchdowns in one period: ``t`` (list), ``y`` (list of states),
-        ``contacts`` (list of pairs); one entry or lists of one are both accepted.
-    period, strides, tol
-        Clock period T (s), K, tolerance.
+        The orbit's crossings in one period: ``t`` (list), ``y`` (list of coordinate
+        vectors), ``contacts`` (list of mode parts); one entry or lists of one are both
+        accepted.
+    period : float
+        Clock period T (s); nan for a model without a clock (the time offset is then 0).
+    strides, tol
+        K, tolerance (section units).
 
     Returns
     -------
     dict of ndarray, shape (M,)
         ``outcome`` (class code), ``failure`` (outcome code), ``speed`` (m/s, the mean over
         the last period: ``sum dx / sum dt``), ``distance`` (max-norm distance of the last
-        touchdown from the nearest of the orbit's), ``period`` (1 to 4 for other gaits,
+        crossing from the nearest of the orbit's), ``period`` (1 to 4 for other gaits,
         else 0), ``strides_done``.
     """
     M, K = td_t.shape
     rt = np.atleast_1d(np.asarray(ref["t"], dtype=float))
     ry = np.asarray(ref["y"], dtype=float).reshape(rt.size, -1)
-    rc = np.asarray(ref["contacts"], dtype=np.int64).reshape(rt.size, 2)
+    rc = np.asarray(ref["contacts"], dtype=np.int64).reshape(rt.size, -1)
     t_ref = float(rt[0])
-    g_refs = _td_coords(rt, ry, rc, t_ref, period)  # (R, 6)
+    period = float(period)
+    g_refs = _crossing_coords(rt, ry, t_ref, period)  # (R, 1 + n)
     n_done = np.sum(np.isfinite(td_t), axis=1)
-    g = _td_coords(td_t, td_y, td_c, t_ref, period)  # (M, K, 6)
+    g = _crossing_coords(td_t, td_y, t_ref, period)  # (M, K, 1 + n)
 
     def dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         d = a - b
-        d[..., 0] = (d[..., 0] / period + 0.5) % 1.0 * period - 0.5 * period
+        if math.isfinite(period):
+            d[..., 0] = (d[..., 0] / period + 0.5) % 1.0 * period - 0.5 * period
         out = np.max(np.abs(d), axis=-1)
         return np.where(np.isfinite(out), out, np.inf)
 
@@ -145,60 +154,89 @@ def classify(
     }
 
 
+def _walk_one(model, params, sec, z, K, engine, rtol, max_step):
+    """Crossings 1..K of one walk from section state ``z``: times (K,), coordinates
+    (K, dim), mode parts (K, k), speeds and durations (K,), and the outcome code."""
+    from fowalk.maps.returnmap import (
+        _one_crossing,
+        _run,
+        section_start,
+        speed,
+    )
+    from fowalk.maps.section import EventSection
+
+    k = len(sec.contacts)
+    t_k = np.full(K, np.nan)
+    z_k = np.full((K, sec.dim), np.nan)
+    c_k = np.full((K, k), -1, dtype=np.int64)
+    v_k = np.full(K, np.nan)
+    dt_k = np.full(K, np.nan)
+    try:
+        t0, y0 = section_start(z, params, sec)
+    except ValueError:  # no state has these coordinates: counted as a failed start
+        return t_k, z_k, c_k, v_k, dt_k, OUTCOME_CODES.index(Outcome.NONPHYSICAL)
+    if not isinstance(sec, EventSection):
+        # one run of K periods, read at the section's crossings (samples every period)
+        T = sec.period
+        r = _run(params, y0, sec.mode, t0, K * T, engine, rtol, None, T, max_step=max_step)
+        t_prev, y_prev = t0, y0
+        for j in range(K):
+            tj = t0 + (j + 1) * T
+            i = int(np.argmin(np.abs(r.t - tj)))
+            if abs(r.t[i] - tj) > 1e-9 * max(1.0, abs(tj)) or r.t[i] <= t_prev:
+                break
+            yj = r.y[i]
+            # the sample's mode: the mode after the last event before it
+            modes = getattr(r, "modes", None)
+            mj = int(modes[i]) if modes is not None else model.encode(tuple(r.contacts[i]))
+            t_k[j], z_k[j], c_k[j] = r.t[i], sec.from_state(yj, r.t[i]), model.decode(mj)
+            dt_k[j] = r.t[i] - t_prev
+            v_k[j] = speed(model, y_prev, yj, dt_k[j])
+            t_prev, y_prev = r.t[i], yj
+        return t_k, z_k, c_k, v_k, dt_k, OUTCOME_CODES.index(r.status)
+    t, y, mode = t0, y0, sec.mode
+    for j in range(K):
+        tr, status, _ = _one_crossing(y, t, mode, params, sec, engine, rtol)
+        if tr is None:
+            return t_k, z_k, c_k, v_k, dt_k, OUTCOME_CODES.index(status)
+        t_k[j], z_k[j], c_k[j] = tr.t1, sec.coords(tr.t1, tr.y1), model.decode(tr.mode1)
+        dt_k[j] = tr.t1 - t
+        v_k[j] = speed(model, y, tr.y1, dt_k[j])
+        t, y, mode = tr.t1, tr.y1, tr.mode1
+    return t_k, z_k, c_k, v_k, dt_k, 0
+
+
 def walk_cells(task: dict, Z: np.ndarray) -> dict[str, np.ndarray]:
     """Walk the section states ``Z`` (cells x dim) and classify them (:func:`classify`).
 
-    ``task`` holds plain data only: ``params`` (effective parameter dict), ``phase``,
-    ``t0``, ``strides``, ``engine``, ``rtol``, ``max_step``, ``tol``, ``ref`` and
-    ``threads``.
+    ``task`` holds plain data only: ``model`` (a registry name or a model file),
+    ``params`` (effective parameter dict), ``section`` and ``section_options``,
+    ``strides``, ``engine``, ``rtol``, ``max_step``, ``tol``, ``ref`` and ``threads``.
     """
-    from fowalk.maps.section import strobe_section
+    from fowalk.maps.section import Section
+    from fowalk.model.registry import get_model
 
-    params = WalkerParams(**task["params"])
-    sec = strobe_section(params, phase=task["phase"])
+    model = get_model(task["model"])
+    params = model.params_cls(**task["params"])
+    sec = Section.from_model(model, task["section"], params, **task.get("section_options", {}))
     Z = np.asarray(Z, dtype=float)
     M, K = Z.shape[0], int(task["strides"])
-    t0, T, rtol = float(task["t0"]), sec.period, float(task["rtol"])
-    y0s = np.stack([sec.to_state(z) for z in Z]) if M else np.zeros((0, N_STATE))
-    if task["engine"] == "fast":
-        from fowalk.sim.engine import simulate_batch
-
-        b = simulate_batch(
-            params, y0s, tuple(int(c) for c in sec.contacts), t0=t0, n_strides=K,
-            n_jobs=int(task.get("threads", 1)), rtol=rtol, max_step=float(task["max_step"]),
+    k = len(sec.contacts)
+    td_t = np.full((M, K), np.nan)
+    td_y = np.full((M, K, sec.dim), np.nan)
+    td_c = np.full((M, K, k), -1, dtype=np.int64)
+    outcomes = np.zeros(M, dtype=np.int64)
+    speeds = np.full((M, K), np.nan)
+    times = np.full((M, K), np.nan)
+    for m in range(M):
+        td_t[m], td_y[m], td_c[m], speeds[m], times[m], outcomes[m] = _walk_one(
+            model, params, sec, Z[m], K, task["engine"], float(task["rtol"]),
+            float(task["max_step"]),
         )  # fmt: skip
-        td_t = b.section_times[:, 1:]
-        td_y = b.section_states[:, 1:]
-        td_c = b.section_contacts[:, 1:]
-        outcomes = b.outcomes
-        speeds = b.stride_speeds
-        times = b.stride_times
-    else:
-        from fowalk.sim.engine import OUTCOMES
-        from fowalk.sim.reference import simulate_reference
-
-        td_t = np.full((M, K), np.nan)
-        td_y = np.full((M, K, N_STATE), np.nan)
-        td_c = np.full((M, K, 2), -1, dtype=np.int64)
-        outcomes = np.zeros(M, dtype=np.int64)
-        speeds = np.full((M, K), np.nan)
-        times = np.full((M, K), np.nan)
-        for m in range(M):
-            r = simulate_reference(
-                params, y0s[m], sec.contacts, t0=t0, duration=3.0 * T * (K + 2), rtol=rtol,
-                atol=rtol, sample_dt=T, max_strides=K - 1, max_step=float(task["max_step"]),
-            )  # fmt: skip
-            outcomes[m] = OUTCOMES.index(r.status)
-            tds = r.events_of("touchdown", leg=0)[:K]
-            x_prev, t_prev = y0s[m][S.X], t0
-            for k, e in enumerate(tds):
-                td_t[m, k] = e.t
-                td_y[m, k] = e.y_after
-                td_c[m, k] = e.contacts_after
-                speeds[m, k] = (e.y_after[S.X] - x_prev) / (e.t - t_prev)
-                times[m, k] = e.t - t_prev
-                x_prev, t_prev = e.y_after[S.X], e.t
-    return classify(td_t, td_y, td_c, outcomes, speeds, times, task["ref"], T, K,
+    # the crossing time matters modulo a stroboscopic period (on an event section any
+    # clock phase the model has is a coordinate of the section)
+    period = sec.period if sec.stroboscopic else math.nan
+    return classify(td_t, td_y, td_c, outcomes, speeds, times, task["ref"], period, K,
                     float(task["tol"]))  # fmt: skip
 
 
@@ -214,14 +252,14 @@ class BasinCells:
         The two swept axes.
     z_star : ndarray, shape (dim,)
         The fixed point; a cell replaces its coordinates ``axes`` by the cell's values.
-    axes : (int, int)
-        Indices of the swept coordinates in the section state.
+    axes : tuple of int
+        Indices of the swept coordinates in the section state (one or two).
     """
 
     task: dict
     grid: Grid
     z_star: np.ndarray
-    axes: tuple[int, int]
+    axes: tuple[int, ...]
 
     def states(self, cells: np.ndarray) -> np.ndarray:
         """Section states (len(cells), dim) of flat cells ``cells``."""

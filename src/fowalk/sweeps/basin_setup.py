@@ -1,76 +1,85 @@
 """The set-up of a basin sweep: the orbit's data, the grid, and the basin dataset's layout.
 
-Everything a sweep needs is reduced to plain data (:class:`BasinSetup`): the requested and
-effective parameters (placement frozen at the orbit's value when the feedback is off),
-the section, the fixed point, the orbit's ranges (the radius scale), its left touchdowns
-(the convergence reference) and the axis values of the grid. It is built from an orbit
-(:func:`prepare`) or read back from a basin file (:func:`from_file`), and it writes the
-self-describing dataset (:meth:`BasinSetup.dataset`, format of :mod:`fowalk.sweeps.storage`).
+Everything a sweep needs is reduced to plain data (:class:`BasinSetup`): the model, the
+requested and effective parameters (the model's feedback frozen at the orbit's values
+when the feedback is off), the section (name and factory options), the fixed point, the
+orbit's ranges (the radius scale), its own crossing (the convergence reference) and the
+axis values of the grid. It is built from an orbit (:func:`prepare`) or read back from a
+basin file (:func:`from_file`), and it writes the self-describing dataset
+(:meth:`BasinSetup.dataset`, format of :mod:`fowalk.sweeps.storage`).
 """
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from fowalk.model.equations import S
-from fowalk.model.params import WalkerParams
+from fowalk.model.params import ParameterError
 from fowalk.sweeps.basin_cells import CLASSES, BasinCells
 from fowalk.sweeps.grid import Grid
 
 if TYPE_CHECKING:
     from fowalk.sweeps.basins import BasinSpec
 
-__all__ = ["CELL_VARS", "DEFAULT_SPAN", "BasinSetup", "from_file", "prepare"]
+__all__ = ["CELL_VARS", "DEFAULT_SPAN", "BasinSetup", "from_file", "model_ref", "prepare"]
 
 #: Default half-width of the grid, in orbit ranges (case2 with feedback: the basin's
 #: radius is about 0.17 range, so the default grid shows its edge).
 DEFAULT_SPAN = 0.25
 
 
+def model_ref(model) -> str:
+    """How a worker process finds ``model`` again: its registry name, else its file."""
+    from fowalk.model.registry import available, get_model
+
+    if model.name in available():
+        try:
+            if get_model(model.name) is model:
+                return model.name
+        except ValueError:
+            pass
+    path = getattr(model.module, "__file__", None)
+    if path is None:
+        raise ParameterError(f"model {model.name!r} is neither registered nor in a file: a "
+                             "basin sweep cannot send it to worker processes")  # fmt: skip
+    return str(path)
+
+
 def _orbit_ranges(orbit, rtol: float = 1e-10) -> np.ndarray:
-    """max - min of every section coordinate over one period of the orbit (1.0 if zero)."""
-    from fowalk.maps.returnmap import crossing_index
-    from fowalk.sim.reference import simulate_reference
+    """max - min of every section coordinate over one period of the orbit (1.0 if zero);
+    the coordinates of the samples of the period as the section's chart reads them."""
+    from fowalk.maps.returnmap import _run, section_start
 
     sec, p = orbit.section, orbit.params
-    t0 = sec.time(crossing_index(p))
-    r = simulate_reference(
-        p, sec.to_state(orbit.z), sec.contacts, t0=t0, duration=sec.period, rtol=rtol,
-        atol=rtol, sample_dt=sec.period / 400,
-    )  # fmt: skip
-    y = r.y
-    out = np.empty(sec.dim)
-    for k, (i, rel) in enumerate(zip(sec.index, sec.relative, strict=True)):
-        v = y[:, i] - (y[:, S.X] if rel else 0.0)
-        rng = float(np.ptp(v))
-        out[k] = rng if rng > 1e-12 else 1.0
-    return out
+    t0, y0 = section_start(orbit.z, p, sec)
+    T = orbit.period_s
+    r = _run(p, y0, sec.mode, t0, T, "reference", rtol, None, T / 400)
+    z = np.array([sec.from_state(y, t) for t, y in zip(r.t, r.y, strict=True)])
+    rng = np.ptp(z, axis=0)
+    return np.where(rng > 1e-12, rng, 1.0)
 
 
-def _reference_touchdown(params: WalkerParams, z: np.ndarray, section, t0: float) -> dict:
-    """The orbit's left touchdowns during its second period from the section.
+def _reference_crossing(params, z: np.ndarray, section) -> dict:
+    """The orbit's own crossing: one return of the map from ``z`` (reference engine,
+    rtol 1e-11), its time, coordinates and mode parts."""
+    from fowalk.maps.returnmap import crossing_index, final_mode, stride_map
 
-    Usually one; a gait whose left foot bounces has more. The second period is used so
-    that every slot of the state has been set by the dynamics (not by ``to_state``).
-    """
-    from fowalk.sim.reference import simulate_reference
-
-    T = section.period
-    r = simulate_reference(
-        params, section.to_state(z), section.contacts, t0=t0, duration=2 * T, rtol=1e-11,
-        atol=1e-11, sample_dt=T,
-    )  # fmt: skip
-    td = [e for e in r.events_of("touchdown", leg=0) if e.t >= t0 + T]
-    if not r.ok or not td:
-        raise RuntimeError(f"the orbit does not reach a left touchdown: {r.message}")
+    m = stride_map(z, params, section, engine="reference", rtol=1e-11, keep=True)
+    if not m.ok:
+        raise RuntimeError(f"the orbit does not return to its section: {m.message}")
+    if section.stroboscopic:
+        t1 = section.time(crossing_index(params) + 1)
+        mode = final_mode(section.model, m.result)
+    else:
+        t1, mode = m.result.t1, m.result.mode1
     return {
-        "t": [float(e.t) for e in td],
-        "y": [[float(v) for v in e.y_after] for e in td],
-        "contacts": [[int(c) for c in e.contacts_after] for e in td],
+        "t": [float(t1)],
+        "y": [[float(v) for v in m.z]],
+        "contacts": [[int(c) for c in section.model.decode(mode)]],
     }
 
 
@@ -108,12 +117,12 @@ CELL_VARS = {
         np.float64,
         np.nan,
         {
-            "long_name": "max-norm distance of the last touchdown state from the orbit's",
-            "units": "s, m, m/s (mixed; see tol)",
+            "long_name": "max-norm distance of the last section crossing from the orbit's",
+            "units": "section units (mixed; see section_units and tol)",
         },
     ),  # fmt: skip
-    "period": (np.int8, 0, {"long_name": "period (strides) of another gait; 0 otherwise"}),
-    "strides_done": (np.int16, 0, {"long_name": "left touchdowns reached"}),
+    "period": (np.int8, 0, {"long_name": "period (returns) of another gait; 0 otherwise"}),
+    "strides_done": (np.int16, 0, {"long_name": "section crossings reached"}),
 }
 
 
@@ -122,8 +131,8 @@ class BasinSetup:
     """Everything a sweep needs, in plain data (what the file header holds)."""
 
     spec: BasinSpec
-    params: WalkerParams  # as requested (feedback as in the preset)
-    eff_params: WalkerParams  # as simulated (placement frozen if fp is off)
+    params: Any  # as requested (feedback as in the preset)
+    eff_params: Any  # as simulated (feedback frozen if fp is off)
     names: tuple[str, ...]
     units: tuple[str, ...]
     phase: float
@@ -132,12 +141,15 @@ class BasinSetup:
     ranges: np.ndarray
     ref: dict
     orbit_info: dict
-    axis_values: tuple[np.ndarray, np.ndarray]
+    axis_values: tuple[np.ndarray, ...]
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    model: str = "walker"  # registry name or model file (model_ref)
+    section: str = "strobe"
+    section_options: dict = field(default_factory=dict)
 
     @property
-    def ax_idx(self) -> tuple[int, int]:
-        """Indices of the two swept coordinates in the section state."""
+    def ax_idx(self) -> tuple[int, ...]:
+        """Indices of the swept coordinates in the section state."""
         return tuple(self.names.index(a) for a in self.spec.axes)
 
     def evaluator(self, threads: int = 1) -> BasinCells:
@@ -145,8 +157,10 @@ class BasinSetup:
         ``threads``: threads of the fast engine inside each block."""
         spec = self.spec
         task = {
+            "model": self.model,
             "params": self.eff_params.to_dict(),
-            "phase": self.phase,
+            "section": self.section,
+            "section_options": dict(self.section_options),
             "t0": self.t0,
             "strides": int(spec.strides),
             "engine": spec.engine,
@@ -166,9 +180,12 @@ class BasinSetup:
             "units": list(self.units),
             "fixed_point": [float(v) for v in self.z_star],
             "range": [float(v) for v in self.ranges],
-            "section_phase": self.phase,
+            "section_phase": self.phase if math.isfinite(self.phase) else None,
             "t0": self.t0,
-            "touchdown_reference": self.ref,
+            "model": self.model,
+            "section": self.section,
+            "section_options": self.section_options,
+            "crossing_reference": self.ref,
             **self.orbit_info,
         }
 
@@ -178,21 +195,13 @@ class BasinSetup:
 
         from fowalk.sweeps.storage import FORMAT, versions
 
-        a0, a1 = self.spec.axes
-        i0, i1 = self.ax_idx
-        coords = {
-            a0: (a0, self.axis_values[0], {"units": self.units[i0], "long_name": f"{a0}"}),
-            a1: (a1, self.axis_values[1], {"units": self.units[i1], "long_name": f"{a1}"}),
-            f"{a0}_offset": (a0, self.axis_values[0] - self.z_star[i0],
-                             {"units": self.units[i0], "long_name": f"{a0} - fixed point"}),
-            f"{a1}_offset": (a1, self.axis_values[1] - self.z_star[i1],
-                             {"units": self.units[i1], "long_name": f"{a1} - fixed point"}),
-            "section_coord": ("section_coord", np.array(self.names, dtype=object)),
-        }  # fmt: skip
-        data = {
-            name: ((a0, a1), self.arrays[name], dict(attrs))
-            for name, (_, _, attrs) in CELL_VARS.items()
-        }
+        axes = tuple(self.spec.axes)
+        coords = {"section_coord": ("section_coord", np.array(self.names, dtype=object))}
+        for a, i, v in zip(axes, self.ax_idx, self.axis_values, strict=True):
+            coords[a] = (a, v, {"units": self.units[i], "long_name": f"{a}"})
+            offset = {"units": self.units[i], "long_name": f"{a} - fixed point"}
+            coords[f"{a}_offset"] = (a, v - self.z_star[i], offset)
+        data = {name: (axes, self.arrays[name], dict(a)) for name, (_, _, a) in CELL_VARS.items()}
         data["orbit_z"] = (
             ("section_coord",),
             self.z_star,
@@ -220,8 +229,8 @@ class BasinSetup:
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-def _grid_axes(spec: BasinSpec, z_star, ranges, names) -> tuple[np.ndarray, np.ndarray]:
-    """The values of both axes: ``spec.limits``, or the fixed point +- the span."""
+def _grid_axes(spec: BasinSpec, z_star, ranges, names) -> tuple[np.ndarray, ...]:
+    """The values of every axis: ``spec.limits``, or the fixed point +- the span."""
     out = []
     for k, a in enumerate(spec.axes):
         i = names.index(a)
@@ -232,39 +241,53 @@ def _grid_axes(spec: BasinSpec, z_star, ranges, names) -> tuple[np.ndarray, np.n
             h = DEFAULT_SPAN * float(ranges[i]) if spec.span is None else spec.span[k]
             lo, hi = z_star[i] - h, z_star[i] + h
         out.append(np.linspace(lo, hi, n))
-    return out[0], out[1]
+    return tuple(out)
 
 
-def prepare(spec: BasinSpec, params: WalkerParams, orbit) -> BasinSetup:
-    """The set-up of a new sweep around ``orbit`` (placement frozen if ``spec.fp`` is off).
+def prepare(spec: BasinSpec, params, orbit) -> BasinSetup:
+    """The set-up of a new sweep around ``orbit`` (feedback frozen if ``spec.fp`` is off).
 
     Raises
     ------
     RuntimeError
-        If the orbit did not converge (no gait to sweep around) or reaches no touchdown.
+        If the orbit did not converge (no gait to sweep around) or does not return.
+    ParameterError
+        ``fp`` off for a model without feedback, or axes that are not coordinates of the
+        orbit's section.
     """
     from fowalk.maps.returnmap import crossing_index
-    from fowalk.stability.orbits import frozen_placement
+    from fowalk.stability.orbits import NoFeedback, frozen_placement
 
     if not orbit.converged:
         raise RuntimeError(f"no periodic gait to sweep around: {orbit.message}")
     sec = orbit.section
+    spec.validate(sec.names)
     info = {"speed_mps": float(orbit.speed_mps), "residual": float(orbit.residual)}
     if spec.fp:
         eff = orbit.params
     else:
-        eff, finfo = frozen_placement(orbit)
-        info["frozen_dx_m"] = finfo["frozen_dx_m"]
-        info["placement_asymmetry_m"] = finfo["asymmetry_m"]
-    t0 = sec.time(crossing_index(eff))
+        try:
+            eff, finfo = frozen_placement(orbit)
+        except NoFeedback as exc:
+            raise ParameterError(f"fp = off is not valid: {exc}") from None
+        for k_in, k_out in (
+            ("frozen_dx_m", "frozen_dx_m"),
+            ("asymmetry_m", "placement_asymmetry_m"),
+        ):
+            if k_in in finfo:
+                info[k_out] = finfo[k_in]
+    t0 = sec.time(crossing_index(eff), orbit.z)
     ranges = _orbit_ranges(orbit)
-    ref = _reference_touchdown(eff, orbit.z, sec, t0)
+    ref = _reference_crossing(eff, orbit.z, sec)
     ax = _grid_axes(spec, orbit.z, ranges, sec.names)
+    options = {k: (int(v) if isinstance(v, int | np.integer) else v)
+               for k, v in getattr(sec, "options", {}).items()}  # fmt: skip
     return BasinSetup(spec, params, eff, sec.names, sec.units, sec.phase, t0,
-                      np.array(orbit.z), ranges, ref, info, ax)  # fmt: skip
+                      np.array(orbit.z), ranges, ref, info, ax, model=model_ref(sec.model),
+                      section=sec.name, section_options=options)  # fmt: skip
 
 
-def from_file(ds, spec: BasinSpec, params: WalkerParams) -> BasinSetup:
+def from_file(ds, spec: BasinSpec, params) -> BasinSetup:
     """The set-up (and the cell arrays so far) stored in basin dataset ``ds``.
 
     Raises
@@ -273,13 +296,16 @@ def from_file(ds, spec: BasinSpec, params: WalkerParams) -> BasinSetup:
         If a cell variable does not have the grid's shape.
     """
     o = json.loads(ds.attrs["orbit_json"])
-    eff = WalkerParams(**json.loads(ds.attrs["effective_params_json"]))
+    eff = type(params)(**json.loads(ds.attrs["effective_params_json"]))
     keys = ("speed_mps", "residual", "frozen_dx_m", "placement_asymmetry_m")
+    phase = o["section_phase"]
     sw = BasinSetup(
-        spec, params, eff, tuple(o["names"]), tuple(o["units"]), float(o["section_phase"]),
-        float(o["t0"]), np.array(o["fixed_point"]), np.array(o["range"]),
-        o["touchdown_reference"], {k: o[k] for k in keys if k in o},
-        (np.asarray(ds[spec.axes[0]].values), np.asarray(ds[spec.axes[1]].values)),
+        spec, params, eff, tuple(o["names"]), tuple(o["units"]),
+        math.nan if phase is None else float(phase), float(o["t0"]),
+        np.array(o["fixed_point"]), np.array(o["range"]), o["crossing_reference"],
+        {k: o[k] for k in keys if k in o},
+        tuple(np.asarray(ds[a].values) for a in spec.axes),
+        model=o["model"], section=o["section"], section_options=o.get("section_options", {}),
     )  # fmt: skip
     shape = tuple(spec.grid)
     for name in CELL_VARS:

@@ -1,29 +1,32 @@
-"""Basins of attraction: 2-D slices through a gait's stroboscopic section state.
+"""Basins of attraction: 2-D slices through a gait's section state, for any model.
 
-A sweep takes a periodic gait (:func:`fowalk.stability.orbits.find_orbit`), picks two named section
-coordinates (e.g. ``vx`` and ``y``), and starts one walk from every cell of a grid over
-them (the other coordinates stay at the fixed point). Each start is walked for ``K``
-strides (left touchdowns) and classified by the states just after its last touchdowns:
+A sweep takes a periodic gait (:func:`fowalk.stability.orbits.find_orbit`) on one of its
+model's sections (default: the model's first; the walker's stroboscopic section), picks two
+named section coordinates (e.g. ``vx`` and ``y``), and starts one walk from every cell of a
+grid over them (the other coordinates stay at the fixed point). Each start is walked
+through ``K`` returns to the section and classified by the section coordinates of its last
+crossings:
 
 ``converged``
-    back on the orbit: the touchdown state after the K-th stride is within ``tol`` of one
-    of the orbit's own left touchdown states in a period (max-norm over touchdown clock
-    time [s], height [m], velocities [m/s] and the anchors of the legs on the ground
-    relative to the mass [m]; default ``tol = 1e-3``) and the contacts match.
+    back on the orbit: the crossing after the K-th return is within ``tol`` of the orbit's
+    own (max-norm over the section coordinates, in their units, and, on a stroboscopic
+    section, the crossing time modulo the period; default ``tol = 1e-3``) and the mode
+    matches.
 ``other_gait``
-    settled on a different periodic gait: the touchdown states of the last two periods
-    repeat within ``tol`` with a period of 1 to 4 strides (the smallest is recorded; it
-    needs ``K >= 3 period``), more than ``10 tol`` from the orbit; its speed (``sum dx / sum dt``
-    over the last period's strides) is recorded.
+    settled on a different periodic gait: the crossings of the last two periods repeat
+    within ``tol`` with a period of 1 to 4 returns (the smallest is recorded; it needs
+    ``K >= 3 period``), more than ``10 tol`` from the orbit; its speed (``sum dx / sum dt``
+    over the last period's returns) is recorded.
 ``fell``
     the walk ended with a failure; ``failure`` is the :class:`~fowalk.sim.results.Outcome`
     (``fell``, ``nonphysical``, ``zeno``, ``solver_failure``).
 ``undecided``
-    still walking, but neither (e.g. converging too slowly, or no left touchdown for
-    ``3 T``).
+    still walking, but neither (e.g. converging too slowly, or no crossing within the
+    section's time limit).
 
-Without foot-placement feedback (``fp = False``) the placement is frozen at the orbit's own
-touchdown value (:func:`fowalk.stability.orbits.frozen_placement`): the same orbit, another map.
+Without feedback (``fp = False``) the model's feedback is frozen at its values along the
+orbit (:func:`fowalk.stability.orbits.frozen_placement`; the walker's foot placement): the
+same orbit, another map. A model without feedback refuses ``fp = False``.
 
 Summary numbers: the fraction of converged cells and the *radius*, the largest radius of a
 disc around the fixed point, in coordinates scaled by the orbit's own range (max - min of
@@ -57,7 +60,7 @@ from typing import Any
 
 import numpy as np
 
-from fowalk.model.params import ParameterError, Range, WalkerParams
+from fowalk.model.params import ParameterError, Range
 from fowalk.sim.api import ENGINES
 from fowalk.sweeps.basin_cells import (
     C_CONVERGED,
@@ -66,7 +69,6 @@ from fowalk.sweeps.basin_cells import (
     C_UNDECIDED,
     CLASSES,
     MAX_PERIOD,
-    TD_NAMES,
     classify,
 )
 from fowalk.sweeps.basin_cells import warm_up as _warm_up  # noqa: F401 (warms bench workers)
@@ -88,7 +90,6 @@ __all__ = [
     "MAX_PERIOD",
     "STRIDES",
     "TOL",
-    "TD_NAMES",
     "BasinResult",
     "BasinSpec",
     "classify",
@@ -99,7 +100,7 @@ __all__ = [
 #: Valid values of the sweep settings; the command line's options use the same objects.
 GRID_CELLS = Range(2, 512, integer=True)  # cells per axis
 STRIDES = Range(1, 1000, integer=True)
-TOL = Range(0.0, 1.0, "s, m, m/s", open_lo=True, open_hi=True)
+TOL = Range(0.0, 1.0, "section units", open_lo=True, open_hi=True)
 RTOL = Range(0.0, 1e-3, open_lo=True, open_hi=True)
 MAX_STEP = Range(0.0, 1.0, "s", open_lo=True)
 _log = get_logger(__name__)
@@ -114,14 +115,16 @@ class BasinSpec:
 
     Attributes
     ----------
-    axes : (str, str)
-        Two distinct section coordinate names (``strobe_section(params).names``).
-    grid : (int, int)
-        Cells along each axis, each in ``[2, 512]``.
+    axes : (str, str) or (str,)
+        Two distinct coordinate names of the section (``make_section(params,
+        section).names``), or one (a 1-D section, or a line through a larger one).
+    grid : tuple of int
+        Cells along each axis, each in ``[2, 512]`` (an integer: the same on every axis).
     strides : int
         ``K``, strides walked per cell, in ``[1, 1000]``.
     fp : bool
-        Foot-placement feedback on (``True``) or frozen at the orbit's value.
+        The model's feedback on (``True``) or frozen at the orbit's values (the walker's
+        foot placement).
     span : (float, float) or None
         Half-widths (axis units) of a grid centred on the fixed point (offset mode).
         ``None``: :data:`DEFAULT_SPAN` times the orbit's range (max - min over a period)
@@ -140,9 +143,12 @@ class BasinSpec:
         cells of 2304 alike (``docs/performance.md``).
     max_step : float
         Largest integrator step (s); the guards are checked at its quarter points.
+    section : str or None
+        The section of the sweep (a name in the model's ``SECTIONS``); ``None``: the
+        model's first section valid for the parameters.
     """
 
-    axes: tuple[str, str] = ("vx", "y")
+    axes: tuple[str, ...] = ("vx", "y")
     grid: tuple[int, int] = (128, 128)
     strides: int = 20
     fp: bool = True
@@ -152,10 +158,11 @@ class BasinSpec:
     tol: float = 1e-3
     rtol: float = 1e-9
     max_step: float = 0.02
+    section: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "axes", tuple(self.axes))
-        g = (self.grid, self.grid) if np.isscalar(self.grid) else tuple(self.grid)
+        g = (self.grid,) * len(self.axes) if np.isscalar(self.grid) else tuple(self.grid)
         object.__setattr__(self, "grid", g)
         if self.span is not None:
             object.__setattr__(self, "span", tuple(float(v) for v in self.span))
@@ -168,35 +175,36 @@ class BasinSpec:
 
     @property
     def n_cells(self) -> int:
-        return int(self.grid[0] * self.grid[1])
+        return int(np.prod(self.grid))
 
     def validate(self, names: tuple[str, ...]) -> None:
         """Raise :class:`ParameterError` naming the field, the value and the valid range."""
-        if len(self.axes) != 2:
-            raise ParameterError(f"axes = {','.join(self.axes)!r} must name exactly two axes")
+        n_ax = len(self.axes)
+        if n_ax not in (1, 2):
+            raise ParameterError(f"axes = {','.join(self.axes)!r} must name one or two axes")
         for a in self.axes:
             if a not in names:
                 raise ParameterError(
                     f"axes: unknown axis {a!r}; valid section coordinates: {', '.join(names)}"
                 )
-        if self.axes[0] == self.axes[1]:
+        if n_ax == 2 and self.axes[0] == self.axes[1]:
             raise ParameterError(f"axes = {','.join(self.axes)!r}: the two axes must differ")
-        if len(self.grid) != 2:
-            raise ParameterError(f"grid = {self.grid!r} must be one or two integers")
+        if len(self.grid) != n_ax:
+            raise ParameterError(f"grid = {self.grid!r} must be one integer or one per axis")
         for n in self.grid:
             GRID_CELLS.check("grid", n)
         STRIDES.check("strides", self.strides)
         if self.span is not None:
-            if len(self.span) != 2:
-                raise ParameterError(f"span = {self.span!r} must give two half-widths")
+            if len(self.span) != n_ax:
+                raise ParameterError(f"span = {self.span!r} must give one half-width per axis")
             for a, s in zip(self.axes, self.span, strict=True):
                 if not (math.isfinite(s) and s > 0):
                     raise ParameterError(
                         f"span of {a} = {s!r} is out of range; valid range (0, inf) (axis units)"
                     )
         if self.limits is not None:
-            if len(self.limits) != 2:
-                raise ParameterError(f"limits = {self.limits!r} must give two LO:HI pairs")
+            if len(self.limits) != n_ax:
+                raise ParameterError(f"limits = {self.limits!r} must give one LO:HI pair per axis")
             for a, (l0, l1) in zip(self.axes, self.limits, strict=True):
                 if not (math.isfinite(l0) and math.isfinite(l1) and l1 > l0):
                     raise ParameterError(
@@ -259,7 +267,7 @@ def _open_or_start(spec, params, orbit, out, overwrite):
     if orbit is None:
         from fowalk.stability.orbits import find_orbit
 
-        orbit = find_orbit(params, engine=spec.engine)
+        orbit = find_orbit(params, spec.section, engine=spec.engine)
     setup = prepare(spec, params, orbit)
     for name, (dt, fill, _) in CELL_VARS.items():
         setup.arrays[name] = np.full(spec.grid, fill, dtype=dt)
@@ -273,7 +281,7 @@ def _open_or_start(spec, params, orbit, out, overwrite):
 
 def run_sweep(
     spec: BasinSpec,
-    params: WalkerParams,
+    params,
     *,
     orbit=None,
     out: str | Path | None = None,
@@ -292,9 +300,9 @@ def run_sweep(
     Parameters
     ----------
     spec : BasinSpec
-    params : WalkerParams
-        Parameters as requested (with the preset's foot-placement feedback); with
-        ``spec.fp = False`` the placement is frozen at the orbit's value.
+    params : ModelParams
+        Parameters as requested (the walker: with the preset's foot-placement feedback);
+        with ``spec.fp = False`` the feedback is frozen at the orbit's values.
     orbit : Orbit, optional
         The gait of ``params`` (default: :func:`fowalk.stability.orbits.find_orbit`; not needed when
         resuming a file, whose orbit is reused).
@@ -324,12 +332,13 @@ def run_sweep(
     -------
     BasinResult
     """
-    from fowalk.maps.section import strobe_section
+    from fowalk.maps.section import make_section
     from fowalk.sweeps.storage import write_basin
 
     if backend not in BACKENDS:
         raise ParameterError(f"backend = {backend!r} is not valid; choose one of: {BACKENDS}")
-    spec.validate(strobe_section(params).names)
+    names = (orbit.section if orbit is not None else make_section(params, spec.section)).names
+    spec.validate(names)
     if block_size is not None and int(block_size) < 1:
         raise ParameterError(f"block_size = {block_size!r} is out of range; valid range [1, inf)")
     t_start = time.perf_counter()
@@ -366,27 +375,27 @@ def summarize(ds) -> dict:
     """Fractions per class, the radius, other gaits' speeds, failure kinds."""
     spec = json.loads(ds.attrs["spec_json"])
     orbit = json.loads(ds.attrs["orbit_json"])
-    a0, a1 = spec["axes"]
+    axes = list(spec["axes"])
     names = orbit["names"]
     z = np.array(orbit["fixed_point"])
     rng = np.array(orbit["range"])
-    i0, i1 = names.index(a0), names.index(a1)
+    idx = [names.index(a) for a in axes]
     done = np.asarray(ds["done"].values) == 1
     cls = np.asarray(ds["outcome"].values)
     n_done = int(done.sum())
     frac = {c: (float(np.sum(done & (cls == k)) / n_done) if n_done else None)
             for k, c in enumerate(CLASSES)}  # fmt: skip
-    u0 = (np.asarray(ds[a0].values) - z[i0]) / rng[i0]
-    u1 = (np.asarray(ds[a1].values) - z[i1]) / rng[i1]
-    R = np.hypot(u0[:, None], u1[None, :])
+    # offsets in orbit ranges along each axis, and their distance from the fixed point
+    us = [(np.asarray(ds[a].values) - z[i]) / rng[i] for a, i in zip(axes, idx, strict=True)]
+    R = np.sqrt(sum(u**2 for u in np.meshgrid(*us, indexing="ij")))
     bad = done & (cls != C_CONVERGED)
     if not n_done:
         radius, bounded = None, False
     elif bad.any():
         radius, bounded = float(R[bad].min()), False
     else:  # every cell converged: the disc is limited by the grid
-        lo0, hi0, lo1, hi1 = u0.min(), u0.max(), u1.min(), u1.max()
-        radius, bounded = float(max(0.0, min(-lo0, hi0, -lo1, hi1))), True
+        edge = min(min(-u.min(), u.max()) for u in us)
+        radius, bounded = float(max(0.0, edge)), True
     fell = done & (cls == C_FELL)
     fail = np.asarray(ds["failure"].values)
     kinds = ("ok", "fell", "nonphysical", "zeno", "solver_failure")
@@ -407,7 +416,7 @@ def summarize(ds) -> dict:
         "cells": int(cls.size),
         "done_cells": n_done,
         "complete": n_done == cls.size,
-        "axes": [a0, a1],
+        "axes": axes,
         "grid": [int(n) for n in cls.shape],
         "strides": int(spec["strides"]),
         "fp": "on" if spec["fp"] else "off",
@@ -418,7 +427,7 @@ def summarize(ds) -> dict:
         "fractions": frac,
         "radius": radius,
         "radius_is_lower_bound": bounded,
-        "radius_scale": {a0: float(rng[i0]), a1: float(rng[i1])},
+        "radius_scale": {a: float(rng[i]) for a, i in zip(axes, idx, strict=True)},
         "failures": failures,
         "other_gait_speeds_mps": other_speeds,
     }
