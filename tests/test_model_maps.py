@@ -29,7 +29,7 @@ def orbit(wheel):
     p, _ = wheel
     # Newton to 1e-13 on the residual: with |lambda| = cos^2(2 alpha) = 0.5 (n = 8) the
     # fixed point is then within 1e-13 / (1 - 0.5) of the map's own
-    o = find_orbit(p, "heel_strike", tol=1e-13, rtol=1e-12)
+    o = find_orbit(p, "heel_strike", tol=1e-13, rtol=1e-12, engine="reference")
     assert o.converged, o.message
     return o
 
@@ -53,7 +53,7 @@ def test_one_step_is_the_closed_form_map(wheel):
     a = math.pi / p.n_spokes
     k = 4.0 * p.gravity_mps2 / p.leg_length_m * math.sin(a) * math.sin(p.slope_rad)
     for w in (0.9 * cf["omega_star"], 1.3 * cf["omega_star"]):
-        m = stride_map(np.array([w]), p, make_section(p), rtol=1e-12)
+        m = stride_map(np.array([w]), p, make_section(p), rtol=1e-12, engine="reference")
         assert m.ok, m.message
         assert abs(m.z[0] - math.cos(2 * a) * math.sqrt(w * w + k)) < 1e-10
 
@@ -68,20 +68,19 @@ def test_orbit_is_the_closed_form_fixed_point(wheel, orbit):
 
 def test_fd_multiplier_is_cos2_2alpha(wheel, orbit):
     _, cf = wheel
-    r = multipliers(orbit, method="fd", rtol=1e-12)
+    r = multipliers(orbit, method="fd", rtol=1e-12, engine="reference")
     assert r.ok, r.message
-    # central differences of a smooth 1-D map: truncation h^2 |P'''| / 6 < 1e-9 at the
-    # steps studied (h <= 1e-4, |P'''| ~ 1 for omega ~ 1 rad/s) and integration noise
-    # ~ rtol / h = 1e-12 / 1e-6 = 1e-6 at the smallest step; the step study reports the
-    # spread of neighbouring steps, which bounds the error of the chosen one. 1e-6.
-    assert abs(r.multipliers[0].real - cf["multiplier"]) < 1e-6
-    assert abs(r.multipliers[0].imag) == 0.0
-    assert r.spread < 1e-6
+    # central differences of a smooth 1-D map: truncation h^2 |P'''| / 6 (~5e-10 at
+    # h = 1e-4, measured) and integration noise at most ~ rtol / h (1e-12 / 1e-5 = 1e-7 at
+    # the step the study picks, 1e-5; measured error 3e-12). Tolerance 1e-7, that bound.
+    assert abs(r.multipliers[0].real - cf["multiplier"]) < 1e-7
+    assert r.multipliers[0].imag == 0.0
+    assert r.spread < 1e-7  # neighbouring steps agree within the same bound
 
 
 def test_no_feedback_is_a_named_status(orbit):
     # the wheel declares no freeze(): switching its feedback off is not available
-    r = multipliers(orbit, method="fd", feedback=False)
+    r = multipliers(orbit, method="fd", feedback=False, engine="reference")
     assert r.status is Status.NOT_AVAILABLE and not r.ok
     assert "no feedback" in r.message and "rimless-wheel" in r.message
 

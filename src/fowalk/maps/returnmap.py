@@ -24,10 +24,8 @@ of its legs (``mirror(y)``, ``mirror_mode(mode)``).
 
 from __future__ import annotations
 
-import inspect
 import math
 from dataclasses import dataclass
-from functools import cache
 
 import numpy as np
 
@@ -116,14 +114,9 @@ def speed(model, y0: np.ndarray, y1: np.ndarray, dt: float) -> float:
 
 
 # -- the engine contract: a mode as the engines take it and give it back ---------------
-@cache
-def _engines_take_modes() -> bool:
-    return "mode0" in inspect.signature(simulate).parameters
-
-
-def mode_arg(model, mode: int):
-    """``mode`` as :func:`fowalk.sim.api.simulate` takes it."""
-    return int(mode) if _engines_take_modes() else tuple(model.decode(mode))
+def mode_arg(model, mode: int) -> int:
+    """``mode`` as :func:`fowalk.sim.api.simulate` takes it (an int mode of ``model``)."""
+    return int(mode)
 
 
 def final_mode(model, r) -> int:
