@@ -278,11 +278,6 @@ def _event_crossing(y, t, mode, params, section, engine, rtol):
     return tr, Outcome.OK, "crossed"
 
 
-def _flow_of(model):
-    """``flow(t, y, p, mode)`` of the model (the module's own, numpy math)."""
-    return model.module.flow
-
-
 def _guard_tail(model, params, t, y, mode, guard, limit, rtol):
     """Along the flow of ``mode`` from ``(t, y)`` to the downward zero of ``guard``.
 
@@ -291,22 +286,26 @@ def _guard_tail(model, params, t, y, mode, guard, limit, rtol):
     """
     from scipy.integrate import solve_ivp
 
+    from fowalk.model.backend import bind
+
+    b = bind(model, "python")  # the reference engine's binding (python math), cached
     pv = params.vector()
-    flow = _flow_of(model)
     mode = int(mode)
+    var = model.variant(pv)
+    gids = [int(b.G_ID[var, mode, i]) for i in range(int(b.G_N[var, mode]))]
+    guards = [b.guards[g] for g in gids]
 
     def fun(tt, yy):
-        return np.asarray(flow(tt, yy.tolist(), pv, mode), dtype=float)
+        return np.asarray(b.flow(tt, yy.tolist(), pv, mode), dtype=float)
 
     def sec(tt, yy):
         return float(guard(tt, yy, params))
 
-    guards = model.guards(mode, model.variant(pv))
     evs = [sec]
-    for g in guards:
+    for g in gids:
 
-        def ev(tt, yy, g=g):
-            return float(g.fn(tt, yy.tolist(), pv, *g.args))
+        def ev(tt, yy, fn=b.guard_fns[g]):
+            return float(fn(tt, yy.tolist(), pv))
 
         evs.append(ev)
     for e in evs:

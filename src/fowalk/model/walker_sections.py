@@ -220,7 +220,7 @@ def touchdown(
     if params.model == "bslip":
         raise ValueError(
             "model = 'bslip' has no clock phase to put on a touchdown section; use the apex "
-            "section (apex_section) for bslip"
+            "section for bslip"
         )
     left = FLAT if params.model == "ankle" else STANCE
     if mode is not None:
