@@ -329,7 +329,7 @@ def make_section(params: Any, kind: str | None = None, **options: Any) -> Sectio
             return Section.from_model(model, name, params, **options)
         except ParameterError:
             raise
-        except ValueError as exc:
+        except (ValueError, TypeError) as exc:  # not valid here, or not for these options
             errors.append(f"{name}: {exc}")
     raise ValueError(f"no section of model {model.name!r} is valid: " + "; ".join(errors))
 
