@@ -103,3 +103,21 @@ def test_basin_over_omega_converges_to_omega_star(wheel, orbit):
     assert (cls[omega > 1.05 * cf["omega_1"]] == basins.C_CONVERGED).all()
     assert np.all(ds["distance"].values[conv] <= 1e-6)  # rad/s, the sweep's tol
     assert res.summary["fp"] == "on" and res.summary["done_cells"] == 7
+
+
+def test_event_section_in_another_mode_is_named():
+    # the walker's case 2 lands its left foot in double support (both feet flat): a
+    # touchdown section declared for a swinging right leg is refused with the walk's mode,
+    # and guess_section builds the section of that mode from the model's factory
+    from fowalk import preset
+    from fowalk.model.equations import FLAT, SWING
+    from fowalk.model.walker import encode
+    from fowalk.stability.orbits import SectionModeMismatch, guess_section, initial_guess
+
+    p = preset("case2")
+    wrong = make_section(p, "touchdown", right=SWING)
+    with pytest.raises(SectionModeMismatch, match="FLAT_FLAT") as info:
+        initial_guess(p, wrong, start="standing")
+    assert info.value.mode == encode((FLAT, FLAT))
+    sec, z0 = guess_section(p, "touchdown")
+    assert sec.mode == info.value.mode and z0.shape == (sec.dim,)
