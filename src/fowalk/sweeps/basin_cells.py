@@ -124,7 +124,7 @@ def classify(
     cls = np.full(M, C_UNDECIDED, dtype=np.int8)
     per = np.zeros(M, dtype=np.int8)
     full = (outcomes == 0) & (n_done >= K)
-    # distance to the nearest of the orbit's touchdowns (contacts must match)
+    # distance to the nearest of the orbit's crossings (the mode's parts must match)
     d_all = np.stack([np.where(same_c(td_c[:, K - 1], rc[r]), dist(g[:, K - 1], g_refs[r]),
                                np.inf) for r in range(rt.size)])  # fmt: skip
     d_last = np.where(full, d_all.min(axis=0), np.inf)
@@ -133,7 +133,7 @@ def classify(
     for p in range(1, MAX_PERIOD + 1):
         if K < 3 * p:
             break
-        # two full periods repeat: touchdown K-1-j equals touchdown K-1-j-p, j < 2p
+        # two full periods repeat: crossing K-1-j equals crossing K-1-j-p, j < 2p
         rep = np.ones(M, dtype=bool)
         for j in range(2 * p):
             a, b = K - 1 - j, K - 1 - j - p
