@@ -121,3 +121,15 @@ def test_event_section_in_another_mode_is_named():
     assert info.value.mode == encode((FLAT, FLAT))
     sec, z0 = guess_section(p, "touchdown")
     assert sec.mode == info.value.mode and z0.shape == (sec.dim,)
+
+
+def test_basin_cells_in_threads_are_the_serial_cells(wheel, orbit):
+    # every walk is independent and deterministic: two threads give the same arrays, bit
+    # for bit
+    p, cf = wheel
+    spec = basins.BasinSpec(axes=("OMEGA",), grid=(4,), strides=5, engine="reference",
+                            limits=((0.5 * cf["omega_1"], 2.0 * cf["omega_star"]),))  # fmt: skip
+    one = basins.run_sweep(spec, p, orbit=orbit, backend="serial").dataset
+    two = basins.run_sweep(spec, p, orbit=orbit, backend="serial", threads=2).dataset
+    for v in ("outcome", "failure", "speed", "distance", "period", "strides_done"):
+        assert np.array_equal(one[v].values, two[v].values, equal_nan=True), v

@@ -228,11 +228,23 @@ def walk_cells(task: dict, Z: np.ndarray) -> dict[str, np.ndarray]:
     outcomes = np.zeros(M, dtype=np.int64)
     speeds = np.full((M, K), np.nan)
     times = np.full((M, K), np.nan)
-    for m in range(M):
-        td_t[m], td_y[m], td_c[m], speeds[m], times[m], outcomes[m] = _walk_one(
-            model, params, sec, Z[m], K, task["engine"], float(task["rtol"]),
-            float(task["max_step"]),
-        )  # fmt: skip
+
+    def walk(m: int):
+        return _walk_one(model, params, sec, Z[m], K, task["engine"], float(task["rtol"]),
+                         float(task["max_step"]))  # fmt: skip
+
+    # threads: the compiled engine's kernels release the GIL; every walk is independent
+    # and deterministic, so the results do not depend on the number of threads
+    n_threads = max(1, int(task.get("threads", 1)))
+    if n_threads > 1 and M > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(min(n_threads, M)) as pool:
+            walks = list(pool.map(walk, range(M)))
+    else:
+        walks = [walk(m) for m in range(M)]
+    for m, w in enumerate(walks):
+        td_t[m], td_y[m], td_c[m], speeds[m], times[m], outcomes[m] = w
     # the crossing time matters modulo a stroboscopic period (on an event section any
     # clock phase the model has is a coordinate of the section)
     period = sec.period if sec.stroboscopic else math.nan

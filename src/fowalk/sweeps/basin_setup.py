@@ -154,7 +154,7 @@ class BasinSetup:
 
     def evaluator(self, threads: int = 1) -> BasinCells:
         """The picklable ``evaluate`` of :func:`fowalk.sweeps.grid.run_grid` for this sweep;
-        ``threads``: threads of the fast engine inside each block."""
+        ``threads``: threads walking the cells of each block."""
         spec = self.spec
         task = {
             "model": self.model,

@@ -318,7 +318,8 @@ def run_sweep(
     block_size : int, optional
         Cells per block (default ``ceil(cells / 64)``, at most 4096).
     threads : int
-        Threads of the fast engine inside each block (``simulate_batch(n_jobs=...)``).
+        Threads walking the cells of each block (the walks are independent; the compiled
+        engine runs them in parallel where its kernels release the GIL).
     overwrite : bool
         Start over even if ``out`` exists.
     progress : bool or None
