@@ -319,7 +319,8 @@ def run_sweep(
         Cells per block (default ``ceil(cells / 64)``, at most 4096).
     threads : int
         Threads walking the cells of each block (the walks are independent; the compiled
-        engine runs them in parallel where its kernels release the GIL).
+        engine's kernels release the GIL, the Python around each walk does not: on a
+        6 x 6 x 20 case-2 grid two threads were no faster than one, measured).
     overwrite : bool
         Start over even if ``out`` exists.
     progress : bool or None
