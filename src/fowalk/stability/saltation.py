@@ -1,17 +1,18 @@
 """Floquet multipliers as an explicit product of flow Jacobians and saltation matrices.
 
-One stride of the orbit is simulated with the reference engine
-(:func:`fowalk.sim.api.simulate`) to get the event sequence. Between consecutive events
-the variational equation
+Works for any model of :mod:`fowalk.model.interface`. One stride of the orbit is simulated
+with the reference engine (:func:`fowalk.sim.api.simulate`); its event log gives the mode
+sequence (``Event.mode_before``/``mode_after``) and the events (``Event.name``,
+``Event.leg``). Between consecutive events the variational equation
 
-    dPhi/dt = A(t, y) Phi,   A = df/dy (t, y) in the current contact mode,  Phi(t_k) = I,
+    dPhi/dt = A(t, y) Phi,   A = df/dy (t, y) in the current mode,  Phi(t_k) = I,
 
-is integrated together with the state (scipy DOP853, splitting at the same breakpoints as
-the reference engine, :func:`fowalk.sim.breakpoints.next_breakpoint`). ``A`` is the CasADi
-Jacobian of :func:`fowalk.model.equations.rhs` restricted to the ``N_PHYS = 10`` physical
-states (the running integrals ``W_*``/``IMP_*`` never feed back). At each event the
-saltation matrix ``Xi`` maps the perturbation across the switch, so the monodromy matrix
-of the stride is
+is integrated together with the state (scipy DOP853, splitting at the model's breakpoints,
+its ``next_break``/``breaks`` hooks, as the engines do; a model without them is not split).
+``A`` is the CasADi Jacobian of the model's ``flow`` restricted to its ``n_dyn`` dynamic
+entries (:func:`fowalk.stability.casadi_model.n_dyn`; the walker's 10 physical states: the
+running integrals ``W_*``/``IMP_*`` never feed back). At each event the saltation matrix
+``Xi`` maps the perturbation across the switch, so the monodromy matrix of the stride is
 
     M = Phi_n Xi_n ... Phi_1 Xi_1 Phi_0,
 
@@ -39,14 +40,18 @@ while the nominal post-event trajectory there is ``y^+ + f^+ dt`` with
     dy^+ = DR dy^- + (R_t + DR f^- - f^+) dt
          = [DR + (f^+ - DR f^- - R_t) grad g^T / (g_t + grad g . f^-)] dy^-  =  Xi dy^-.
 
-``R_t = dR/dt`` is non-zero at touchdown (the heel lands at the swing ankle, which moves
-with the clock-driven rest length and swing angle); ``DR`` and ``R_t`` only have entries
-in the rows of the switching leg's three slots (mass position and velocity are continuous).
+The guard ``g`` is the Guard's ``fn(t, y, p, *args)``; the reset ``R`` is the Transition's
+reset written into its ``slots``, every other entry continuous, so ``DR`` is the identity
+off the slot rows and ``R_t`` is zero there. ``R_t = dR/dt`` is non-zero at the walker's
+touchdown (the heel lands at the swing ankle, which moves with the clock-driven rest length
+and swing angle). Events at the same instant (a chained unilateral contact) are taken in
+the log's order with no flow in between: their product is the saltation of the compound
+event.
 The denominator is ``dg/dt`` along the flow; it must be negative (transversal crossing
 from positive to non-positive), which is checked.
 
-The forward position ``x`` is cyclic: the field, guards and resets are invariant under a
-common shift of ``x`` and all anchors. It is kept in the 10-dimensional state (the guards
+The walker's forward position ``x`` is cyclic: the field, guards and resets are invariant
+under a common shift of ``x`` and all anchors. It is kept in the dynamic state (the guards
 and resets read ``x - anchor``), the stride starts at ``x = 0`` (``E`` has no ``x``
 column), and ``Pi`` measures the final anchors relative to the final ``x``, so the
 invariance is respected exactly.
@@ -57,35 +62,36 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cache
 
-import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from fowalk.maps.returnmap import crossing_index, event_map, section_start
 from fowalk.maps.section import EventSection, Section
-from fowalk.model import hybrid
-from fowalk.model.backend import build
-from fowalk.model.equations import N_PHYS, N_STATE, STANCE, TOE, Contact, slot
-from fowalk.model.params import N_PARAMS, WalkerParams
-from fowalk.sim.breakpoints import next_breakpoint, phase_breaks
+from fowalk.model.interface import Model
+from fowalk.model.registry import model_of
 from fowalk.sim.reference import simulate_reference
+from fowalk.stability.casadi_model import (
+    break_function,
+    casadi_event,
+    casadi_mode,
+    casadi_variational,
+    event_of,
+    mode_after,
+    mode_before,
+    n_dyn,
+)
 from fowalk.stability.orbits import Orbit, StrideFailed, frozen_placement
 from fowalk.stability.results import MultiplierResult, Status
 
 __all__ = [
     "SaltationFactors",
     "SaltationUndefined",
-    "casadi_event",
-    "casadi_mode",
     "monodromy",
     "saltation_matrix",
     "saltation_multipliers",
     "section_maps",
 ]
-
-_ca = build("casadi")
 
 
 class SaltationUndefined(RuntimeError):
@@ -96,158 +102,100 @@ class VariationalFailed(RuntimeError):
     """The variational equation could not be integrated over a segment."""
 
 
-# ---------------------------------------------------------------------------------------
-# CasADi functions of one mode and one event
-# ---------------------------------------------------------------------------------------
-def _symbols() -> tuple[ca.SX, ca.SX, ca.SX, list]:
-    t = ca.SX.sym("t")
-    y = ca.SX.sym("y", N_PHYS)
-    p = ca.SX.sym("p", N_PARAMS)
-    # the equations index the full state; the running integrals are never read
-    yfull = [y[i] for i in range(N_PHYS)] + [ca.SX(0.0)] * (N_STATE - N_PHYS)
-    return t, y, p, yfull
-
-
-@cache
-def casadi_mode(cl: int, cr: int) -> ca.Function:
-    """CasADi field of contact mode ``(cl, cr)``.
-
-    Returns
-    -------
-    casadi.Function
-        ``(t [s], y (N_PHYS,), p (N_PARAMS,)) -> (f (N_PHYS,), A (N_PHYS, N_PHYS))`` with
-        ``f = dy/dt`` and ``A = df/dy``.
-    """
-    t, y, p, yf = _symbols()
-    f = ca.vertcat(*_ca.rhs(t, yf, p, int(cl), int(cr))[:N_PHYS])
-    return ca.Function(
-        f"mode_{int(cl)}{int(cr)}", [t, y, p], [f, ca.jacobian(f, y)], ["t", "y", "p"], ["f", "A"]
-    )
-
-
-@cache
-def casadi_variational(cl: int, cr: int) -> ca.Function:
-    """Augmented field ``(t, w, p) -> dw/dt`` with ``w = [y; vec(Phi)]`` (column-major),
-    shape ``(N_PHYS + N_PHYS**2,)``."""
-    t, y, p, yf = _symbols()
-    phi = ca.SX.sym("phi", N_PHYS * N_PHYS)
-    f, A = casadi_mode(cl, cr)(t, y, p)
-    dphi = ca.mtimes(A, ca.reshape(phi, N_PHYS, N_PHYS))
-    return ca.Function(
-        f"var_{int(cl)}{int(cr)}",
-        [t, ca.vertcat(y, phi), p],
-        [ca.vertcat(f, ca.reshape(dphi, N_PHYS * N_PHYS, 1))],
-    )
-
-
-def _equation_reset(reset: Callable) -> Callable:
-    """The single-source reset formula behind a :data:`fowalk.model.hybrid.TRANSITIONS` entry."""
-    table = {
-        hybrid.reset_touchdown: lambda ns, t, y, p, leg: ns.reset_touchdown(t, y, p, leg),
-        hybrid.reset_heel_off: lambda ns, t, y, p, leg: ns.reset_heel_off(t, y, p, leg),
-        hybrid.reset_toe_off: lambda ns, t, y, p, leg: ns.reset_liftoff(t, y, p, leg, TOE),
-        hybrid.reset_liftoff: lambda ns, t, y, p, leg: ns.reset_liftoff(t, y, p, leg, STANCE),
-    }
-    if reset not in table:
-        raise ValueError(f"reset {reset!r} has no single-source formula in fowalk.model.equations")
-    return table[reset]
-
-
-@cache
-def casadi_event(model: str, contact: int, name: str, leg: int) -> ca.Function:
-    """CasADi guard and reset of event ``name`` of ``leg`` leaving contact ``contact``.
-
-    Returns
-    -------
-    casadi.Function
-        ``(t [s], y (N_PHYS,), p) -> (g, g_t, g_y (1, N_PHYS), R (N_PHYS,), R_t (N_PHYS,),
-        R_y (N_PHYS, N_PHYS))``: guard value (N or m) with its time and state derivatives,
-        and the reset map (only the leg's three slots change) with its derivatives.
-    """
-    _, reset = hybrid.TRANSITIONS[model][(Contact(contact), name)]
-    t, y, p, yf = _symbols()
-    g = getattr(_ca, name)(t, yf, p, leg)
-    vals = _equation_reset(reset)(_ca, t, yf, p, leg)
-    r = [y[i] for i in range(N_PHYS)]
-    for k in range(3):
-        r[slot(leg, k)] = vals[k] + 0.0 * y[0]
-    R = ca.vertcat(*r)
-    return ca.Function(
-        f"event_{name}_{leg}",
-        [t, y, p],
-        [g, ca.jacobian(g, t), ca.jacobian(g, y), R, ca.jacobian(R, t), ca.jacobian(R, y)],
-        ["t", "y", "p"],
-        ["g", "g_t", "g_y", "R", "R_t", "R_y"],
-    )
+def _field(model: Model, mode: int, t: float, y: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``f`` of ``mode`` at ``(t, y)``, shape ``(n_dyn,)``."""
+    return np.array(casadi_mode(model, int(mode), len(p))(t, y, p)[0]).ravel()
 
 
 def saltation_matrix(
-    model: str,
-    contacts_before: tuple[int, int],
-    contacts_after: tuple[int, int],
-    name: str,
-    leg: int,
+    model: Model,
+    mode: int,
+    event: tuple[str, int],
     t: float,
     y_before: np.ndarray,
     p: np.ndarray,
 ) -> tuple[np.ndarray, dict]:
-    """Saltation matrix ``Xi`` (shape ``(N_PHYS, N_PHYS)``) of one event (module doc).
+    """Saltation matrix ``Xi`` (shape ``(n_dyn, n_dyn)``) of one event (module doc).
 
     Parameters
     ----------
-    model : str
-    contacts_before, contacts_after : (int, int)
-        Contact modes before and after the event.
-    name, leg : str, int
-        Event name (a guard of :mod:`fowalk.model.equations`) and leg (0 left, 1 right).
+    model : Model
+        Any model of :mod:`fowalk.model.interface`.
+    mode : int
+        The mode the event leaves; the mode it enters is its Transition's ``next_mode``.
+    event : (str, int)
+        The event's name and leg (``Event.name``, ``Event.leg``; -1 for the body).
     t : float
         Event time (s).
-    y_before : ndarray, shape (>= N_PHYS,)
+    y_before : ndarray, shape (>= n_dyn,)
         State on the guard, before the reset.
-    p : ndarray, shape (N_PARAMS,)
+    p : ndarray, shape (n_params,)
+        The parameter vector (its ``model.variant`` selects the transition table).
 
     Returns
     -------
-    Xi : ndarray, shape (N_PHYS, N_PHYS)
+    Xi : ndarray, shape (n_dyn, n_dyn)
     info : dict
-        ``g`` (guard value), ``dg_dt`` (along the old flow, must be < 0) and ``y_plus``
-        (the CasADi reset of ``y_before``, shape ``(N_PHYS,)``).
+        ``g`` (guard value), ``g_y`` (its gradient, ``(n_dyn,)``), ``dg_dt`` (along the
+        old flow, must be < 0), ``y_plus`` (the CasADi reset of ``y_before``, shape
+        ``(n_dyn,)``) and ``mode_after``.
+
+    Raises
+    ------
+    SaltationUndefined
+        The crossing is not transversal (``dg/dt >= 0`` along the old flow).
     """
-    ym = np.asarray(y_before, dtype=float)[:N_PHYS]
-    ev = casadi_event(model, int(contacts_before[leg]), name, leg)
+    nd = n_dyn(model)
+    name, leg = event
+    variant = model.variant(p)
+    ym = np.asarray(y_before, dtype=float)[:nd]
+    nxt = int(event_of(model, mode, name, leg, variant)[1].next_mode)
+    ev = casadi_event(model, int(mode), name, int(leg), variant, len(p))
     g, g_t, g_y, R, R_t, R_y = (np.array(v) for v in ev(t, ym, p))
-    f_minus = np.array(casadi_mode(*contacts_before)(t, ym, p)[0]).ravel()
+    f_minus = _field(model, mode, t, ym, p)
     y_plus = R.ravel()
-    f_plus = np.array(casadi_mode(*contacts_after)(t, y_plus, p)[0]).ravel()
+    f_plus = _field(model, nxt, t, y_plus, p)
     g_y = g_y.ravel()
     R_t = R_t.ravel()
     gdot = float(g_t.item() + g_y @ f_minus)  # dg/dt along the old flow
     if not gdot < 0.0:
+        where = "" if leg < 0 else f" of leg {leg}"
         raise SaltationUndefined(
-            f"{name} of leg {'LR'[leg]} at t = {t:.6f} s is not a transversal crossing "
+            f"{name}{where} at t = {t:.6f} s is not a transversal crossing "
             f"(dg/dt = {gdot:.3e}); the saltation matrix is undefined"
         )
     Xi = R_y + np.outer(f_plus - R_y @ f_minus - R_t, g_y) / gdot
-    return Xi, {"g": float(g.item()), "dg_dt": gdot, "y_plus": y_plus}
+    return Xi, {"g": float(g.item()), "g_y": g_y, "dg_dt": gdot, "y_plus": y_plus,
+                "mode_after": nxt}  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------------
 # Section maps
 # ---------------------------------------------------------------------------------------
-def section_maps(section: Section) -> tuple[np.ndarray, np.ndarray]:
-    """Linear maps between section coordinates and the physical state.
+def section_maps(section: Section, model: Model | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Linear maps between the coordinates of a strobe section and the dynamic state.
+
+    Parameters
+    ----------
+    section : Section
+    model : Model, optional
+        The section's model (default: the model of the section's parameters; a section
+        without them is the walker's stroboscopic section).
 
     Returns
     -------
-    E : ndarray, shape (N_PHYS, dim)
+    E : ndarray, shape (n_dyn, dim)
         ``dy/dz`` of :meth:`Section.to_state` at ``x = 0``.
-    Pi : ndarray, shape (dim, N_PHYS)
+    Pi : ndarray, shape (dim, n_dyn)
         ``dz/dy`` of :meth:`Section.from_state` (a relative coordinate gets ``-1`` in the
         ``x`` column).
     """
+    if model is None:
+        model = _section_model(section)
+    nd = n_dyn(model)
     n = section.dim
-    E = np.zeros((N_PHYS, n))
-    Pi = np.zeros((n, N_PHYS))
+    E = np.zeros((nd, n))
+    Pi = np.zeros((n, nd))
     for k, (i, rel) in enumerate(zip(section.index, section.relative, strict=True)):
         E[i, k] = 1.0
         Pi[k, i] = 1.0
@@ -268,12 +216,13 @@ class SaltationFactors:
     t0, t1 : float
         Start and end (s) of the stride (section crossings).
     segments : list of dict
-        Per smooth segment: ``t_start``, ``t_end`` (s), ``contacts``, ``Phi`` (shape
-        ``(N_PHYS, N_PHYS)``), ``n_pieces`` (breakpoint pieces integrated).
+        Per smooth segment: ``t_start``, ``t_end`` (s), ``mode``, ``contacts`` (its decoded
+        parts), ``Phi`` (shape ``(n_dyn, n_dyn)``), ``n_pieces`` (breakpoint pieces
+        integrated).
     events : list of dict
-        Per event: ``t``, ``leg``, ``name``, ``Xi`` (shape ``(N_PHYS, N_PHYS)``), ``dg_dt``,
+        Per event: ``t``, ``leg``, ``name``, ``Xi`` (shape ``(n_dyn, n_dyn)``), ``dg_dt``,
         ``drift`` (largest ``abs(y_integrated - y_reference)`` at the event), ``reset_error``.
-    monodromy : ndarray, shape (N_PHYS, N_PHYS)
+    monodromy : ndarray, shape (n_dyn, n_dyn)
         ``Phi_n Xi_n ... Xi_1 Phi_0``.
     """
 
@@ -285,21 +234,23 @@ class SaltationFactors:
 
 
 def _flow_jacobian(
-    contacts: tuple[int, int],
+    model: Model,
+    mode: int,
     t_a: float,
     t_b: float,
     y: np.ndarray,
     p: np.ndarray,
-    breaks: list[float],
+    next_break: Callable[[float, np.ndarray, int], float],
     rtol: float,
     atol: float,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Integrate state and ``Phi`` over ``[t_a, t_b]`` in one mode, split at breakpoints.
 
-    Returns ``(y(t_b) (N_PHYS,), Phi (N_PHYS, N_PHYS), number of pieces)``.
+    Returns ``(y(t_b) (n_dyn,), Phi (n_dyn, n_dyn), number of pieces)``.
     """
-    fun = casadi_variational(int(contacts[0]), int(contacts[1]))
-    w = np.concatenate([np.asarray(y, dtype=float)[:N_PHYS], np.eye(N_PHYS).ravel(order="F")])
+    nd = n_dyn(model)
+    fun = casadi_variational(model, int(mode), len(p))
+    w = np.concatenate([np.asarray(y, dtype=float)[:nd], np.eye(nd).ravel(order="F")])
 
     def rhs(tt: float, ww: np.ndarray) -> np.ndarray:
         return np.asarray(fun(tt, ww, p)).ravel()
@@ -307,9 +258,9 @@ def _flow_jacobian(
     t = t_a
     pieces = 0
     while t < t_b - 1e-14:
-        yfull = np.zeros(N_STATE)
-        yfull[:N_PHYS] = w[:N_PHYS]
-        tb = min(next_breakpoint(t, yfull, contacts, p, breaks), t_b)
+        yfull = np.zeros(model.n_state)
+        yfull[:nd] = w[:nd]
+        tb = min(next_break(t, yfull, mode), t_b)
         sol = solve_ivp(rhs, (t, tb), w, method="DOP853", rtol=rtol, atol=atol)
         if not sol.success:
             raise VariationalFailed(
@@ -318,12 +269,72 @@ def _flow_jacobian(
         w = sol.y[:, -1]
         t = tb
         pieces += 1
-    return w[:N_PHYS], w[N_PHYS:].reshape(N_PHYS, N_PHYS, order="F"), pieces
+    return w[:nd], w[nd:].reshape(nd, nd, order="F"), pieces
+
+
+@dataclass
+class _Product:
+    """The running product along an event log (state continued from the engine's)."""
+
+    model: Model
+    p: np.ndarray
+    t: float
+    y: np.ndarray
+    mode: int
+    rtol: float
+
+    def __post_init__(self) -> None:
+        self.nd = n_dyn(self.model)
+        self.M = np.eye(self.nd)
+        self.segments: list = []
+        self.events: list = []
+        self.next_break = break_function(self.model, self.p)
+        self.y = np.array(self.y[: self.nd], dtype=float)
+
+    def flow_to(self, t_end: float) -> np.ndarray:
+        """Multiply in ``Phi`` of the current mode up to ``t_end``; the state there."""
+        if not t_end > self.t:  # simultaneous events: no flow in between
+            return self.y
+        y_end, Phi, n = _flow_jacobian(self.model, self.mode, self.t, t_end, self.y, self.p,
+                                       self.next_break, self.rtol, self.rtol)  # fmt: skip
+        self.M = Phi @ self.M
+        self.segments.append({"t_start": self.t, "t_end": t_end, "mode": self.mode,
+                              "contacts": self.model.decode(self.mode), "Phi": Phi,
+                              "n_pieces": n})  # fmt: skip
+        return y_end
+
+    def event(self, e) -> tuple[np.ndarray, dict]:
+        """Flow to event ``e`` of the log and take its saltation matrix (not multiplied in:
+        :meth:`jump` does that)."""
+        if mode_before(self.model, e) != self.mode:
+            raise RuntimeError(f"event log out of order at t = {e.t:.6f} s ({e.name})")
+        y_end = self.flow_to(e.t)
+        Xi, info = saltation_matrix(self.model, self.mode, (e.name, e.leg), e.t, e.y_before,
+                                    self.p)  # fmt: skip
+        nd = self.nd
+        self.events.append({
+            "t": e.t, "leg": e.leg, "name": e.name, "Xi": Xi, "dg_dt": info["dg_dt"],
+            "g": info["g"], "drift": float(np.max(np.abs(y_end - e.y_before[:nd]))),
+            "reset_error": float(np.max(np.abs(info["y_plus"] - e.y_after[:nd]))),
+        })  # fmt: skip
+        if info["mode_after"] != mode_after(self.model, e):
+            raise RuntimeError(
+                f"the transition table sends {e.name} at t = {e.t:.6f} s to mode "
+                f"{info['mode_after']}, the event log to {mode_after(self.model, e)}"
+            )
+        return Xi, info
+
+    def jump(self, e, Xi: np.ndarray) -> None:
+        """Multiply in ``Xi``; continue from the reference engine's post-event state (it
+        defines the map)."""
+        self.M = Xi @ self.M
+        self.t, self.y = e.t, np.array(e.y_after[: self.nd], dtype=float)
+        self.mode = mode_after(self.model, e)
 
 
 def monodromy(
     z: np.ndarray,
-    params: WalkerParams,
+    params,
     section: Section,
     *,
     rtol: float = 1e-12,
@@ -335,15 +346,17 @@ def monodromy(
     ----------
     z : ndarray, shape (section.dim,)
         Section state at the start of the stride.
-    params : WalkerParams
+    params : ModelParams
+        The parameters (their model is :func:`fowalk.model.registry.model_of`).
     section : Section
+        A stroboscopic section.
     rtol : float
         DOP853 tolerance (rtol = atol) of the variational integration.
     sim_rtol : float
         Tolerance of the reference simulation that gives the event sequence.
     """
+    model = model_of(params)
     p = params.vector()
-    model = params.model
     t0 = section.time(crossing_index(params))
     T = section.period
     y0 = section.to_state(z)
@@ -354,48 +367,15 @@ def monodromy(
             f"the stride from z did not return to the section: {r.status.value} ({r.message}), "
             f"final contacts {r.contacts_final}"
         )
-    breaks = phase_breaks(p)
-    M = np.eye(N_PHYS)
-    segments, events = [], []
-    t, y, contacts = t0, y0[:N_PHYS].copy(), tuple(section.contacts)
+    prod = _Product(model, p, t0, y0, model.encode(tuple(section.contacts)), rtol)
     for e in r.events:
-        if tuple(e.contacts_before) != tuple(contacts):
-            raise RuntimeError(f"event log out of order at t = {e.t:.6f} s ({e.name})")
-        if e.t > t:
-            y_end, Phi, n = _flow_jacobian(contacts, t, e.t, y, p, breaks, rtol, rtol)
-            M = Phi @ M
-            segments.append(
-                {"t_start": t, "t_end": e.t, "contacts": contacts, "Phi": Phi, "n_pieces": n}
-            )
-        else:  # simultaneous event: no flow in between
-            y_end = y
-        drift = float(np.max(np.abs(y_end - e.y_before[:N_PHYS])))
-        Xi, info = saltation_matrix(
-            model, e.contacts_before, e.contacts_after, e.name, e.leg, e.t, e.y_before, p
-        )
-        M = Xi @ M
-        events.append(
-            {
-                "t": e.t,
-                "leg": e.leg,
-                "name": e.name,
-                "Xi": Xi,
-                "dg_dt": info["dg_dt"],
-                "g": info["g"],
-                "drift": drift,
-                "reset_error": float(np.max(np.abs(info["y_plus"] - e.y_after[:N_PHYS]))),
-            }
-        )
-        # continue from the reference engine's post-event state (it defines the map)
-        t, y, contacts = e.t, np.array(e.y_after[:N_PHYS], dtype=float), tuple(e.contacts_after)
+        Xi, _ = prod.event(e)
+        prod.jump(e, Xi)
     t1 = t0 + T
-    y_end, Phi, n = _flow_jacobian(contacts, t, t1, y, p, breaks, rtol, rtol)
-    M = Phi @ M
-    segments.append({"t_start": t, "t_end": t1, "contacts": contacts, "Phi": Phi, "n_pieces": n})
-    events.append(
-        {"t": t1, "name": "section", "drift": float(np.max(np.abs(y_end - r.y_final[:N_PHYS])))}
-    )
-    return SaltationFactors(t0, t1, segments, events, M)
+    y_end = prod.flow_to(t1)
+    prod.events.append({"t": t1, "name": "section",
+                        "drift": float(np.max(np.abs(y_end - r.y_final[: prod.nd])))})  # fmt: skip
+    return SaltationFactors(t0, t1, prod.segments, prod.events, prod.M)
 
 
 _FAILURES = {
@@ -409,13 +389,14 @@ def saltation_multipliers(
     orbit: Orbit,
     *,
     feedback: bool = True,
-    params: WalkerParams | None = None,
+    params=None,
     rtol: float = 1e-12,
     sim_rtol: float = 1e-11,
 ) -> MultiplierResult:
-    """Floquet multipliers of the stride map at ``orbit`` from the saltation product.
+    """Floquet multipliers of the return map at ``orbit`` from the saltation product.
 
-    Registered as ``"saltation"`` in :data:`fowalk.stability.METHODS`.
+    Registered as ``"saltation"`` in :data:`fowalk.stability.METHODS`; works for any model
+    whose flow, guards and resets have a CasADi form (single-source functions).
 
     Parameters
     ----------
@@ -423,7 +404,7 @@ def saltation_multipliers(
     feedback : bool
         With foot-placement feedback (the orbit's own parameters) or with the placement
         frozen at the orbit's touchdown value (:func:`fowalk.stability.orbits.frozen_placement`).
-    params : WalkerParams, optional
+    params : ModelParams, optional
         Use these parameters instead (e.g. frozen-placement parameters already computed);
         ``feedback`` is then only recorded.
     rtol : float
@@ -437,7 +418,8 @@ def saltation_multipliers(
         ``jacobian`` is ``DP = Pi M E`` (shape ``(dim, dim)``); ``factors`` holds the
         :class:`SaltationFactors`. A grazing event gives :attr:`Status.SALTATION_UNDEFINED`,
         a stride that does not return :attr:`Status.STRIDE_FAILED`, a failed variational
-        integration :attr:`Status.INTEGRATION_FAILED`.
+        integration :attr:`Status.INTEGRATION_FAILED`, a model function without a CasADi
+        form :attr:`Status.NOT_AVAILABLE`.
     """
     info: dict = {}
     tic = time.perf_counter()
@@ -450,12 +432,14 @@ def saltation_multipliers(
             fac, DP = event_factors(orbit.z, params, orbit.section, rtol=rtol, sim_rtol=sim_rtol)
         else:
             fac = monodromy(orbit.z, params, orbit.section, rtol=rtol, sim_rtol=sim_rtol)
-            E, Pi = section_maps(orbit.section)
+            E, Pi = section_maps(orbit.section, model_of(params))
             DP = Pi @ fac.monodromy @ E
-    except (StrideFailed, SaltationUndefined, VariationalFailed, NotImplementedError) as exc:
+    except (StrideFailed, SaltationUndefined, VariationalFailed, NotImplementedError,
+            TypeError, ValueError) as exc:  # fmt: skip
         status = next((s for cls, s in _FAILURES.items() if isinstance(exc, cls)),
                       Status.NOT_AVAILABLE)  # fmt: skip
-        return MultiplierResult.failure("saltation", status, str(exc), orbit.section, feedback,
+        msg = str(exc) if not isinstance(exc, TypeError) else f"no CasADi form: {exc}"
+        return MultiplierResult.failure("saltation", status, msg, orbit.section, feedback,
                                         info=info)  # fmt: skip
     info = {
         **info,
@@ -464,7 +448,7 @@ def saltation_multipliers(
         "seconds": time.perf_counter() - tic,
         "max_drift": max(e["drift"] for e in fac.events),
         "events": [
-            e["name"] + ("" if "leg" not in e else "_" + "lr"[e["leg"]]) for e in fac.events
+            e["name"] + ("" if e.get("leg", -1) < 0 else "_" + "lr"[e["leg"]]) for e in fac.events
         ],
     }
     return MultiplierResult.from_jacobian("saltation", DP, orbit.section, feedback, info=info,
@@ -486,7 +470,7 @@ def _fd(fun: Callable, x: np.ndarray, h: np.ndarray) -> np.ndarray:
 
 def event_factors(
     z: np.ndarray,
-    params: WalkerParams,
+    params,
     section: EventSection,
     *,
     rtol: float = 1e-12,
@@ -495,28 +479,31 @@ def event_factors(
     """Saltation product of the return map of an event section.
 
     The crossing time depends on ``z`` at both ends. A perturbation ``dz`` starts the
-    stride at ``t0 + dt0`` (``dt0 = T d phase_l``) from ``y0(z + dz)``; compared with the
+    stride at ``t0 + dt0`` (``dt0 = t_z dz``) from ``y0(z + dz)``; compared with the
     nominal trajectory at ``t0`` it is ``dy(t0) = (Y_z - f^+(t0) t_z) dz``. The product
-    ``Phi Xi ... Phi`` carries it to just before the final crossing (left touchdown, or
-    ``vy = 0`` for the apex, which has no reset: ``Xi = I``), where the crossing time
-    moves by ``dt1 = -g_y dy^- / (dg/dt)``; the section coordinates of the perturbed
-    crossing are ``z(t1 + dt1, y1 + Xi dy^- + f^+ dt1)``, so
+    ``Phi Xi ... Phi`` carries it to just before the final crossing (the section's event,
+    whose saltation matrix is ``Xi``; the walker's bslip apex ``vy = 0`` has no reset:
+    ``Xi = I``), where the crossing time moves by ``dt1 = -g_y dy^- / (dg/dt)``; the
+    section coordinates of the perturbed crossing are
+    ``z(t1 + dt1, y1 + Xi dy^- + f^+ dt1)``, so
 
         DP = [C_y (Xi - f^+ g_y^T / gdot) - C_t g_y^T / gdot] M^- E,
 
     with ``C_y, C_t`` the derivatives of :meth:`EventSection.coords` at ``(t1, y1)`` and
     ``E = Y_z - f^+(t0) t_z`` those of :meth:`EventSection.start` (both smooth charts,
-    by central differences, step 1e-6 scaled).
+    by central differences, step 1e-6 scaled). The period is free: the last event
+    condition closes the orbit.
 
     Returns
     -------
     factors : SaltationFactors
-        ``monodromy`` is ``M^-`` (shape ``(N_PHYS, N_PHYS)``), the product up to just
+        ``monodromy`` is ``M^-`` (shape ``(n_dyn, n_dyn)``), the product up to just
         before the final crossing; ``events`` ends with the crossing (``dg_dt``).
     DP : ndarray, shape (dim, dim)
     """
+    model = model_of(params)
+    nd = n_dyn(model)
     p = params.vector()
-    model = params.model
     m = event_map(z, params, section, engine="reference", rtol=sim_rtol, keep=True)
     if not m.ok:
         raise StrideFailed(f"the stride from z did not return to the section: {m.message}")
@@ -526,71 +513,71 @@ def event_factors(
 
     def start(zz: np.ndarray) -> np.ndarray:
         tt, yy = section_start(zz, params, section)
-        return np.append(yy[:N_PHYS], tt)
+        return np.append(yy[:nd], tt)
 
     S0 = _fd(start, np.asarray(z, dtype=float), h)
-    f0 = np.array(casadi_mode(*section.contacts)(t0, y0[:N_PHYS], p)[0]).ravel()
-    E = S0[:N_PHYS] - np.outer(f0, S0[N_PHYS])
-    breaks = phase_breaks(p)
-    M = np.eye(N_PHYS)
-    segments, events = [], []
-    t, y, contacts = t0, np.array(y0[:N_PHYS]), tuple(int(c) for c in section.contacts)
+    mode0 = model.encode(tuple(int(c) for c in section.contacts))
+    f0 = _field(model, mode0, t0, y0[:nd], p)
+    E = S0[:nd] - np.outer(f0, S0[nd])
+    prod = _Product(model, p, t0, y0, mode0, rtol)
     evs = list(tr.events)
-    final = None  # (Xi, g_y, gdot, f_plus) of the crossing
-    if section.kind == "touchdown":
-        last = max(i for i, e in enumerate(evs) if e.name == "touchdown" and e.leg == 0)
+    on_event = section.kind != "apex"  # the apex is a zero of vy, not an event of the log
+    if on_event:
+        name, leg = _section_event(section)
+        last = max(i for i, e in enumerate(evs) if e.name == name and e.leg == leg)
         if last != len(evs) - 1:
-            raise NotImplementedError("events simultaneous with the section's touchdown")
-    for i, e in enumerate(evs):
-        if e.t > t:
-            y_end, Phi, n = _flow_jacobian(contacts, t, e.t, y, p, breaks, rtol, rtol)
-            M = Phi @ M
-            segments.append(
-                {"t_start": t, "t_end": e.t, "contacts": contacts, "Phi": Phi, "n_pieces": n}
-            )
-        else:
-            y_end = y
-        Xi, info = saltation_matrix(
-            model, e.contacts_before, e.contacts_after, e.name, e.leg, e.t, e.y_before, p
-        )
-        drift = float(np.max(np.abs(y_end - e.y_before[:N_PHYS])))
-        reset_error = float(np.max(np.abs(info["y_plus"] - e.y_after[:N_PHYS])))
-        rec = {"t": e.t, "leg": e.leg, "name": e.name, "Xi": Xi, "g": info["g"]}
-        events.append({**rec, "dg_dt": info["dg_dt"], "drift": drift, "reset_error": reset_error})
-        if section.kind == "touchdown" and i == len(evs) - 1:
-            g_y = np.array(casadi_event(model, int(e.contacts_before[0]), e.name, 0)(
-                e.t, e.y_before[:N_PHYS], p)[2]).ravel()  # fmt: skip
-            f_plus = np.array(casadi_mode(*e.contacts_after)(e.t, info["y_plus"], p)[0]).ravel()
-            final = (Xi, g_y, info["dg_dt"], f_plus)
-            break
-        M = Xi @ M
-        t, y, contacts = e.t, np.array(e.y_after[:N_PHYS], dtype=float), tuple(e.contacts_after)
-    if section.kind == "apex":
-        y_end, Phi, n = _flow_jacobian(contacts, t, tr.t1, y, p, breaks, rtol, rtol)
-        M = Phi @ M
-        segments.append(
-            {"t_start": t, "t_end": tr.t1, "contacts": contacts, "Phi": Phi, "n_pieces": n}
-        )
-        f1 = np.array(casadi_mode(*contacts)(tr.t1, y_end, p)[0]).ravel()
-        g_y = np.zeros(N_PHYS)
+            raise NotImplementedError("events simultaneous with the section's event")
+        for e in evs[:-1]:
+            Xi, _ = prod.event(e)
+            prod.jump(e, Xi)
+        e = evs[-1]
+        Xi, info = prod.event(e)
+        g_y = info["g_y"]
+        f_plus = _field(model, info["mode_after"], e.t, info["y_plus"], p)
+        gdot = info["dg_dt"]
+    else:
+        for e in evs:
+            Xi, _ = prod.event(e)
+            prod.jump(e, Xi)
+        y_end = prod.flow_to(tr.t1)
+        f_plus = _field(model, prod.mode, tr.t1, y_end, p)
+        g_y = np.zeros(nd)
         g_y[3] = 1.0  # g = vy
-        gdot = float(f1[3])
+        gdot = float(f_plus[3])
         if not gdot < 0.0:
             raise SaltationUndefined(
                 f"the apex at t = {tr.t1:.6f} s is not transversal (ay = {gdot})"
             )
-        final = (np.eye(N_PHYS), g_y, gdot, f1)
-        events.append({"t": tr.t1, "name": "apex", "dg_dt": gdot,
-                       "drift": float(np.max(np.abs(y_end - tr.y1[:N_PHYS])))})  # fmt: skip
-    Xi, g_y, gdot, f_plus = final
+        Xi = np.eye(nd)
+        prod.events.append({"t": tr.t1, "name": "apex", "dg_dt": gdot,
+                            "drift": float(np.max(np.abs(y_end - tr.y1[:nd])))})  # fmt: skip
     y1 = np.array(tr.y1, dtype=float)
 
     def chart(v: np.ndarray) -> np.ndarray:
         yy = y1.copy()
-        yy[:N_PHYS] = v[:N_PHYS]
-        return section.coords(v[N_PHYS], yy)
+        yy[:nd] = v[:nd]
+        return section.coords(v[nd], yy)
 
-    C = _fd(chart, np.append(y1[:N_PHYS], tr.t1), np.full(N_PHYS + 1, 1e-6))
-    C_y, C_t = C[:, :N_PHYS], C[:, N_PHYS]
-    DP = (C_y @ (Xi - np.outer(f_plus, g_y) / gdot) - np.outer(C_t, g_y) / gdot) @ M @ E
-    return SaltationFactors(t0, tr.t1, segments, events, M), DP
+    C = _fd(chart, np.append(y1[:nd], tr.t1), np.full(nd + 1, 1e-6))
+    C_y, C_t = C[:, :nd], C[:, nd]
+    DP = (C_y @ (Xi - np.outer(f_plus, g_y) / gdot) - np.outer(C_t, g_y) / gdot) @ prod.M @ E
+    return SaltationFactors(t0, tr.t1, prod.segments, prod.events, prod.M), DP
+
+
+def _section_model(section: Section) -> Model:
+    """The model a section belongs to (its ``model``, or its parameters' model)."""
+    m = getattr(section, "model", None)
+    if isinstance(m, Model):
+        return m
+    params = getattr(section, "params", None)
+    if params is None:  # fowalk.maps.section.Section: the walker's strobe section
+        from fowalk.model.params import WalkerParams
+
+        params = WalkerParams()
+    return model_of(params)
+
+
+def _section_event(section: EventSection) -> tuple[str, int]:
+    """The event ``(name, leg)`` an event section sits on (the walker's touchdown section:
+    its ``kind``, the left leg)."""
+    return getattr(section, "event", None) or section.kind, int(getattr(section, "leg", 0))

@@ -1,21 +1,25 @@
-"""Multiple shooting for periodic gaits over a fixed mode sequence (CasADi).
+"""Multiple shooting for periodic gaits over a fixed mode sequence (CasADi), any model.
 
-The orbit is cut at its events into ``n`` smooth segments of fixed contact mode (taken from
-one reference stride, :func:`fowalk.sim.api.simulate`). The unknowns are
+The orbit is cut at its events into ``n`` smooth segments of fixed mode (taken from the
+event log of one reference stride, :func:`fowalk.sim.api.simulate`: ``Event.mode_before``,
+``Event.name``, ``Event.leg``). The field of a segment is the model's ``flow`` of its mode,
+its event's guard is the Guard's ``fn`` with its ``args``, and the reset is the
+Transition's reset written into its ``slots`` (every other entry continuous), all bound to
+CasADi by :mod:`fowalk.stability.casadi_model`. The unknowns are
 
 * ``z``, shape ``(dim,)``: section coordinates at the start of the stride (the state at
   the start of segment 0 is ``Section.to_state(z)`` at ``x = 0``);
-* ``x_k``, shape ``(N_PHYS,)`` for ``k = 1 .. n-1``: the state at the start of segment
+* ``x_k``, shape ``(n_dyn,)`` for ``k = 1 .. n-1``: the state at the start of segment
   ``k``, just after the reset of the event that ended segment ``k - 1``;
 * ``h_k`` (s) for ``k = 0 .. n-1``: segment durations; the event times are
   ``t_{k+1} = t_0 + h_0 + ... + h_k`` with ``t_0`` the section time.
 
 The named residuals that vanish on a periodic orbit are
 
-``dynamics_defect`` (shape ``((n-1) N_PHYS,)``)
+``dynamics_defect`` (shape ``((n-1) n_dyn,)``)
     ``x_{k+1} - R_k(t_{k+1}, F_k(x_k; t_k, h_k))``: the flow ``F_k`` of segment ``k``
     followed by the reset of its event;
-``event_condition`` (shape ``(n-1,)``, N or m)
+``event_condition`` (shape ``(n-1,)``, the guards' units)
     ``g_k(t_{k+1}, F_k(x_k; t_k, h_k))``: the guard of segment ``k``'s event is zero at
     its end;
 ``periodicity`` (shape ``(dim,)``)
@@ -26,10 +30,24 @@ The named residuals that vanish on a periodic orbit are
 
 The flow ``F_k`` is a CVODES integrator (Adams, tolerance ``rtol``) of the time-scaled
 field ``dx/ds = h f(t_a + s h, x)``, ``s in [0, 1]``, so durations are parameters. Each
-segment is further split at the clock-phase breakpoints of the reference engine (fixed
-times, :func:`fowalk.sim.breakpoints.phase_breaks`) so no integration step straddles a kink of
-the rest-length or stiffness profiles; the first and last piece of a segment have
-durations that depend on the unknown event times.
+segment is further split at the model's breakpoints that are fixed times, so no
+integration step straddles a kink of the field (the walker's clock-phase knots of the
+rest-length and stiffness profiles); the first and last piece of a segment have durations
+that depend on the unknown event times.
+
+Optional declarations of a model module read here (plain Python):
+
+``fixed_breaks(t_a, t_b, y_a, p, mode) -> list of float``
+    The breakpoints in ``(t_a, t_b)`` of a segment of ``mode`` starting at ``y_a``, held
+    fixed (it may raise ``NotImplementedError`` for a breakpoint that moves with the
+    state). Default: the times the ``next_break`` hook gives from ``(t_a, y_a)`` (none
+    without the hook).
+``guard_scale(name, p) -> float``
+    The size of guard ``name``'s value; the event conditions are divided by it in the
+    solves (default 1).
+``steady(params) -> params``
+    The parameters of the steady gait (the walker: without its start-up schedule);
+    default: unchanged.
 
 Floquet multipliers come from implicit differentiation: for a given ``z`` the inner
 system (defects, event conditions, clock) defines ``x_k(z)``, ``h_k(z)`` through a CasADi
@@ -41,21 +59,30 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from fowalk.maps.returnmap import crossing_index
-from fowalk.model.backend import build
-from fowalk.model.equations import N_PHYS, TOE, slot
-from fowalk.model.hybrid import TRANSITIONS
-from fowalk.model.params import P, WalkerParams, on_gait
-from fowalk.sim.breakpoints import phase_breaks
+from fowalk.model.interface import Model
+from fowalk.model.registry import model_of
 from fowalk.sim.reference import simulate_reference
+from fowalk.stability.casadi_model import (
+    break_function,
+    event_of,
+    flow_expr,
+    guard_expr,
+    mode_after,
+    mode_before,
+    n_dyn,
+    reset_expr,
+)
 from fowalk.stability.orbits import Orbit, OrbitStatus, StrideFailed, frozen_placement
 from fowalk.stability.results import MultiplierResult, Status
-from fowalk.stability.saltation import _equation_reset, section_maps
+from fowalk.stability.saltation import section_maps
 
 __all__ = [
     "CollocationSolution",
@@ -66,36 +93,39 @@ __all__ = [
     "solve",
 ]
 
-_ca = build("casadi")
 
+def _fixed_breaks(model: Model, p: np.ndarray) -> Callable:
+    """``(t_a, t_b, y_a, mode) -> breakpoints in (t_a, t_b)`` (module doc)."""
+    hook = getattr(model.module, "fixed_breaks", None)
+    if hook is not None:
+        return lambda ta, tb, ya, mode: list(hook(ta, tb, ya, p, int(mode)))
+    nb = break_function(model, p)
 
-def _clock_breaks(p: np.ndarray, t_a: float, t_b: float) -> list[float]:
-    """Fixed times in ``(t_a, t_b)`` (s) at which the field is not smooth (both legs'
-    clock-phase knots and the desired-speed ramp ends), sorted; closer than 1e-9 s to a
-    segment end they are dropped (the piece would be empty)."""
-    T = p[P.T]
-    out = set()
-    for leg in (0, 1):
-        for b in phase_breaks(p):
-            # phase(t) = t/T + PHASE0 + 0.5 leg = b (mod 1)
-            base = (b - p[P.PHASE0] - 0.5 * leg) * T
-            n = math.ceil((t_a - base) / T)
-            tb = base + n * T
-            while tb < t_b:
-                out.add(tb)
-                tb += T
-    for tb in (p[P.V_HOLD], p[P.V_HOLD] + p[P.V_RAMP]):
-        out.add(float(tb))
-    return sorted(tb for tb in out if t_a + 1e-9 < tb < t_b - 1e-9)
+    def march(ta: float, tb: float, ya: np.ndarray, mode: int) -> list[float]:
+        out, t = [], ta
+        while True:
+            t = nb(t, ya, mode)
+            if not t < tb - 1e-9:
+                return out
+            if t > ta + 1e-9:
+                out.append(t)
+
+    return march
 
 
 @dataclass(frozen=True)
 class Segment:
-    """One smooth piece of the orbit: a contact mode and the event that ends it."""
+    """One smooth piece of the orbit: a mode and the event that ends it."""
 
-    contacts: tuple[int, int]
+    mode: int
+    contacts: tuple[int, ...]  # the mode's decoded parts (the walker: a contact pair)
     event: tuple[str, int] | None  # (guard name, leg); None for the last segment
-    breaks: tuple[float, ...]  # fixed clock breakpoints inside the nominal segment (s)
+    breaks: tuple[float, ...]  # fixed breakpoints inside the nominal segment (s)
+
+
+def _guard_scale(model: Model, name: str, p: np.ndarray) -> float:
+    hook = getattr(model.module, "guard_scale", None)
+    return 1.0 if hook is None else float(hook(name, p))
 
 
 class ShootingProblem:
@@ -106,8 +136,9 @@ class ShootingProblem:
     orbit : Orbit
         Supplies the section, the mode sequence (one reference stride from ``orbit.z``)
         and the initial guess.
-    params : WalkerParams, optional
-        Parameters of the map (default ``orbit.params``; e.g. frozen placement).
+    params : ModelParams, optional
+        Parameters of the map (default ``orbit.params``; e.g. frozen placement). Their
+        model (:func:`fowalk.model.registry.model_of`) gives the flows, guards and resets.
     rtol : float
         Integrator tolerance (relative = absolute).
     plugin : {"cvodes", "erk"}
@@ -122,7 +153,7 @@ class ShootingProblem:
     def __init__(
         self,
         orbit: Orbit,
-        params: WalkerParams | None = None,
+        params: Any = None,
         *,
         rtol: float = 1e-12,
         plugin: str = "cvodes",
@@ -133,12 +164,17 @@ class ShootingProblem:
         self.plugin = plugin
         self.jit = jit
         # After the start-up ramp the map is the same at every crossing; without the ramp
-        # (on_gait) the first crossing already is that map, and absolute times stay near
-        # 1 s instead of ~40 s, which keeps the event residuals resolvable to 1e-13.
-        self.params = on_gait(orbit.params if params is None else params)
+        # (the walker's steady()) the first crossing already is that map, and absolute
+        # times stay near 1 s instead of ~40 s, which keeps the event residuals
+        # resolvable to 1e-13.
+        params = orbit.params if params is None else params
+        self.model = model_of(params)
+        steady = getattr(self.model.module, "steady", None)
+        self.params = params if steady is None else steady(params)
         self.section = orbit.section
-        self.model = self.params.model
         self.p = self.params.vector()
+        self.nd = n_dyn(self.model)
+        self.variant = self.model.variant(self.p)
         self.rtol = rtol
         self.dim = self.section.dim
         self.T = self.section.period
@@ -150,38 +186,29 @@ class ShootingProblem:
         if not r.ok or r.contacts_final != tuple(self.section.contacts):
             raise StrideFailed(f"the reference stride did not return to the section: {r.message}")
         times = [self.t0] + [e.t for e in r.events] + [self.t0 + self.T]
-        segs, contacts = [], tuple(int(c) for c in self.section.contacts)
+        starts = [self.section.to_state(orbit.z)] + [e.y_after for e in r.events]
+        fixed = _fixed_breaks(self.model, self.p)
+        segs, mode = [], self.model.encode(tuple(int(c) for c in self.section.contacts))
         for k in range(len(times) - 1):
             ev = r.events[k] if k < len(r.events) else None
-            if contacts[0] == TOE or contacts[1] == TOE:
-                leg = 0 if contacts[0] == TOE else 1
-                # the foot-angle trajectory ends T_PO after heel-off (a state-dependent
-                # breakpoint); this formulation assumes toe-off comes first
-                if times[k + 1] - times[k] >= self.p[P.T_PO]:
-                    raise NotImplementedError(
-                        f"leg {'LR'[leg]} is in push-off for longer than T_PO; the foot-angle "
-                        "breakpoint is not handled by the shooting formulation"
-                    )
-            segs.append(
-                Segment(
-                    contacts,
-                    None if ev is None else (ev.name, ev.leg),
-                    tuple(_clock_breaks(self.p, times[k], times[k + 1])),
-                )
-            )
+            if ev is not None and mode_before(self.model, ev) != mode:
+                raise RuntimeError(f"event log out of order at t = {ev.t:.6f} s ({ev.name})")
+            breaks = fixed(times[k], times[k + 1], np.asarray(starts[k], dtype=float), mode)
+            event = None if ev is None else (ev.name, ev.leg)
+            segs.append(Segment(mode, self.model.decode(mode), event, tuple(breaks)))
             if ev is not None:
                 if any(ev2.t - ev.t < 1e-9 for ev2 in r.events[k + 1 : k + 2]):
                     raise NotImplementedError("simultaneous events are not supported")
-                contacts = tuple(int(c) for c in ev.contacts_after)
+                mode = mode_after(self.model, ev)
         self.segments = tuple(segs)
         self.n_seg = len(segs)
         self.reference = r
         # nominal unknowns from the reference stride
-        xs = [np.asarray(e.y_after[:N_PHYS], dtype=float) for e in r.events]
+        xs = [np.asarray(e.y_after[: self.nd], dtype=float) for e in r.events]
         h = np.diff(times)
         self.w_reference = self.pack(np.asarray(orbit.z, dtype=float), xs, h)
         self._integrators: dict = {}
-        self._E, self._Pi = section_maps(self.section)
+        self._E, self._Pi = section_maps(self.section, self.model)
         self._W = ca.MX.sym("W", self.n_unknowns)
         self._funcs: dict[str, ca.Function] = {}
 
@@ -190,18 +217,18 @@ class ShootingProblem:
     # ----------------------------------------------------------------------------------
     @property
     def n_unknowns(self) -> int:
-        return self.dim + (self.n_seg - 1) * N_PHYS + self.n_seg
+        return self.dim + (self.n_seg - 1) * self.nd + self.n_seg
 
     def pack(self, z, xs, h) -> np.ndarray:
-        """Stack ``z (dim,)``, ``xs`` (``n_seg - 1`` states ``(N_PHYS,)``), ``h (n_seg,)``."""
+        """Stack ``z (dim,)``, ``xs`` (``n_seg - 1`` states ``(n_dyn,)``), ``h (n_seg,)``."""
         return np.concatenate([np.ravel(z)] + [np.ravel(x) for x in xs] + [np.ravel(h)])
 
     def unpack(self, W):
         """Inverse of :meth:`pack`; works on numpy arrays and CasADi symbols."""
-        d, n = self.dim, self.n_seg
+        d, n, nd = self.dim, self.n_seg, self.nd
         z = W[0:d]
-        xs = [W[d + k * N_PHYS : d + (k + 1) * N_PHYS] for k in range(n - 1)]
-        h = W[d + (n - 1) * N_PHYS : d + (n - 1) * N_PHYS + n]
+        xs = [W[d + k * nd : d + (k + 1) * nd] for k in range(n - 1)]
+        h = W[d + (n - 1) * nd : d + (n - 1) * nd + n]
         return z, xs, h
 
     def _starts(self, W):
@@ -216,59 +243,58 @@ class ShootingProblem:
     # ----------------------------------------------------------------------------------
     # flows, guards, resets
     # ----------------------------------------------------------------------------------
-    def integrator(self, contacts: tuple[int, int]) -> ca.Function:
-        """Flow of mode ``contacts`` over one piece: ``(x0, p = [t_a, h]) -> xf``."""
-        key = tuple(int(c) for c in contacts)
+    def integrator(self, mode: int) -> ca.Function:
+        """Flow of ``mode`` over one piece: ``(x0, p = [t_a, h]) -> xf``."""
+        key = int(mode)
         if key not in self._integrators:
+            nd = self.nd
             s = ca.SX.sym("s")
-            x = ca.SX.sym("x", N_PHYS)
+            x = ca.SX.sym("x", nd)
             ta = ca.SX.sym("ta")
             hh = ca.SX.sym("h")
             tt = ta + s * hh
-            yf = [x[i] for i in range(N_PHYS)] + [ca.SX(0.0)] * 6
             psx = ca.SX.sym("p", len(self.p))
-            f = ca.vertcat(*_ca.rhs(tt, yf, psx, key[0], key[1])[:N_PHYS])
+            f = flow_expr(self.model, key, tt, self._full(x), psx)
             f = ca.substitute(f, psx, ca.DM(self.p))
             dae = {"x": x, "p": ca.vertcat(ta, hh), "t": s, "ode": hh * f}
             opts = {"abstol": self.rtol, "reltol": self.rtol, "max_num_steps": 200000}
             if self.plugin == "cvodes":
                 opts.update(linear_multistep_method="adams", fsens_err_con=True)
-            F = ca.integrator(f"F_{key[0]}{key[1]}", self.plugin, dae, 0.0, 1.0, opts)
+            F = ca.integrator(f"F_{key}", self.plugin, dae, 0.0, 1.0, opts)
             if self.jit:
-                x0, pp = ca.MX.sym("x0", N_PHYS), ca.MX.sym("p", 2)
+                x0, pp = ca.MX.sym("x0", nd), ca.MX.sym("p", 2)
                 jit = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}}
-                F = ca.Function(f"G_{key[0]}{key[1]}", [x0, pp], [F(x0=x0, p=pp)["xf"]],
-                                ["x0", "p"], ["xf"], jit)  # fmt: skip
+                F = ca.Function(f"G_{key}", [x0, pp], [F(x0=x0, p=pp)["xf"]], ["x0", "p"],
+                                ["xf"], jit)  # fmt: skip
             self._integrators[key] = F
         return self._integrators[key]
 
     def flow(self, k: int, x, t_k, h_k):
         """State at the end of segment ``k`` from ``x`` at ``t_k`` after ``h_k`` s."""
         seg = self.segments[k]
-        F = self.integrator(seg.contacts)
+        F = self.integrator(seg.mode)
         knots = [t_k, *seg.breaks, t_k + h_k]
         for a, b in zip(knots[:-1], knots[1:], strict=True):
             x = F(x0=x, p=ca.vertcat(a, b - a))["xf"]
         return x
 
-    def _full(self, x):
-        return [x[i] for i in range(N_PHYS)] + [0.0] * 6
+    def _full(self, x) -> list:
+        """The model's full state: the dynamic entries of ``x``, zeros after them."""
+        return [x[i] for i in range(self.nd)] + [0.0] * (self.model.n_state - self.nd)
+
+    def _event(self, k: int):
+        name, leg = self.segments[k].event
+        return event_of(self.model, self.segments[k].mode, name, leg, self.variant)
 
     def guard(self, k: int, t, x):
-        """Guard of the event ending segment ``k`` (N or m)."""
-        name, leg = self.segments[k].event
-        return getattr(_ca, name)(t, self._full(x), ca.DM(self.p), leg)
+        """Guard of the event ending segment ``k`` (its ``fn(t, y, p, *args)``)."""
+        g, _ = self._event(k)
+        return guard_expr(g, t, self._full(x), ca.DM(self.p))
 
     def reset(self, k: int, t, x):
-        """Reset of the event ending segment ``k``: only the leg's three slots change."""
-        name, leg = self.segments[k].event
-        c = self.segments[k].contacts[leg]
-        _, rfun = TRANSITIONS[self.model][(c, name)]
-        vals = _equation_reset(rfun)(_ca, t, self._full(x), ca.DM(self.p), leg)
-        out = [x[i] for i in range(N_PHYS)]
-        for j in range(3):
-            out[slot(leg, j)] = vals[j] + 0.0 * x[0]
-        return ca.vertcat(*out)
+        """Reset of the event ending segment ``k``: only its Transition's slots change."""
+        g, tr = self._event(k)
+        return reset_expr(self.model, g, tr, t, x, self._full(x), ca.DM(self.p))
 
     # ----------------------------------------------------------------------------------
     # residuals (symbolic in W; numeric via the Functions below)
@@ -303,12 +329,12 @@ class ShootingProblem:
         return self._funcs[name]
 
     def dynamics_defect(self, W: np.ndarray) -> np.ndarray:
-        """Defect ``x_{k+1} - R_k(F_k(x_k))``, shape ``((n_seg - 1) * N_PHYS,)`` (m, m/s,
-        s, rad by slot)."""
+        """Defect ``x_{k+1} - R_k(F_k(x_k))``, shape ``((n_seg - 1) * n_dyn,)`` (the
+        state's units)."""
         return np.asarray(self._function("dynamics_defect")(W)).ravel()
 
     def event_condition(self, W: np.ndarray) -> np.ndarray:
-        """Guard values at the segment ends, shape ``(n_seg - 1,)`` (N or m)."""
+        """Guard values at the segment ends, shape ``(n_seg - 1,)`` (the guards' units)."""
         return np.asarray(self._function("event_condition")(W)).ravel()
 
     def periodicity(self, W: np.ndarray) -> np.ndarray:
@@ -324,9 +350,9 @@ class ShootingProblem:
     def residual_expr(self, W):
         """All residuals stacked (``n_unknowns`` entries: the system is square).
 
-        Event conditions are divided by the body weight ``m g`` so that all blocks have
-        comparable magnitude (N -> dimensionless; touchdown guards in m are divided by
-        ``L0``).
+        Event conditions are divided by the model's ``guard_scale`` (module doc; the
+        walker: body weight ``m g`` for the force guards, ``L0`` for touchdown) so that all
+        blocks have comparable magnitude.
         """
         scale = [1.0 / s for s in self._event_scales()]
         starts, t, h, ends = self._ends(W)
@@ -340,13 +366,10 @@ class ShootingProblem:
     # inner problem: given z, the rest of W; and the stride map
     # ----------------------------------------------------------------------------------
     def _event_scales(self) -> list[float]:
-        """Divisors of the event conditions: ``L0`` for touchdown guards (m), ``m g`` for
-        the force guards (N), so the residual blocks have comparable magnitude."""
-        m_g = float(self.p[P.M] * self.p[P.G])
-        return [
-            float(self.p[P.L0]) if seg.event[0] == "touchdown" else m_g
-            for seg in self.segments[:-1]
-        ]
+        """Divisors of the event conditions (the model's ``guard_scale``, default 1; the
+        walker: ``L0`` for touchdown guards in m, ``m g`` for the force guards in N), so
+        the residual blocks have comparable magnitude."""
+        return [_guard_scale(self.model, seg.event[0], self.p) for seg in self.segments[:-1]]
 
     def inner_abstol(self, abstol: float | None = None) -> float:
         """Tolerance of the inner rootfinder: ``abstol`` or, by default, ``10 * rtol``.
@@ -562,11 +585,11 @@ class CollocationSolution:
         return self.status.ok
 
 
-def _collocation_interval(problem: ShootingProblem, contacts: tuple[int, int], d: int):
-    """SX function of one collocation interval of mode ``contacts``.
+def _collocation_interval(problem: ShootingProblem, mode: int, d: int):
+    """SX function of one collocation interval of ``mode``.
 
-    ``(x_a (N_PHYS,), X (N_PHYS, d), t_a [s], H [s]) -> (collocation residuals
-    (N_PHYS, d), x_b (N_PHYS,))`` with Gauss-Legendre points (order ``2 d`` at the end).
+    ``(x_a (n_dyn,), X (n_dyn, d), t_a [s], H [s]) -> (collocation residuals
+    (n_dyn, d), x_b (n_dyn,))`` with Gauss-Legendre points (order ``2 d`` at the end).
     """
     tau = np.append(0.0, ca.collocation_points(d, "legendre"))
     C = np.zeros((d + 1, d + 1))  # C[j, r]: derivative of basis j at point r
@@ -580,16 +603,16 @@ def _collocation_interval(problem: ShootingProblem, contacts: tuple[int, int], d
         dcoeff = np.polyder(coeff)
         for r in range(d + 1):
             C[j, r] = np.polyval(dcoeff, tau[r])
-    xa = ca.SX.sym("xa", N_PHYS)
-    X = ca.SX.sym("X", N_PHYS, d)
+    nd = problem.nd
+    xa = ca.SX.sym("xa", nd)
+    X = ca.SX.sym("X", nd, d)
     ta = ca.SX.sym("ta")
     H = ca.SX.sym("H")
     psx = ca.SX.sym("p", len(problem.p))
     cols = [xa] + [X[:, c] for c in range(d)]
     res = []
     for r in range(1, d + 1):
-        yf = [cols[r][i] for i in range(N_PHYS)] + [ca.SX(0.0)] * 6
-        f = ca.vertcat(*_ca.rhs(ta + tau[r] * H, yf, psx, contacts[0], contacts[1])[:N_PHYS])
+        f = flow_expr(problem.model, mode, ta + tau[r] * H, problem._full(cols[r]), psx)
         dx = sum(C[j, r] * cols[j] for j in range(d + 1))
         res.append(dx - H * f)
     xb = sum(D[j] * cols[j] for j in range(d + 1))
@@ -632,6 +655,9 @@ def collocation_solve(
         problem.section.contacts, t0=problem.t0, duration=problem.T, rtol=1e-11, atol=1e-11,
         sample_dt=1e-3,
     )  # fmt: skip
+    dense_modes = getattr(dense, "modes", None)
+    if dense_modes is None:
+        dense_modes = np.array([problem.model.encode(tuple(c)) for c in dense.contacts])
     coll = {}
     nominal_t = [problem.t0] + [e.t for e in ref.events] + [problem.t0 + problem.T]
     # interval counts per piece, fixed from the nominal orbit
@@ -642,7 +668,8 @@ def collocation_solve(
             [max(1, math.ceil((b - a) / dt)) for a, b in zip(nk[:-1], nk[1:], strict=True)]
         )
     n_int = sum(sum(c) for c in counts)
-    n_extra = n_int * N_PHYS * d + (n_int - problem.n_seg) * N_PHYS
+    nd = problem.nd
+    n_extra = n_int * nd * d + (n_int - problem.n_seg) * nd
     V = ca.MX.sym("V", problem.n_unknowns + n_extra)
     W = V[: problem.n_unknowns]
     pos = [problem.n_unknowns]
@@ -655,22 +682,20 @@ def collocation_solve(
     extra0, res = [], []
     z = W[0 : problem.dim]
     for k, seg in enumerate(problem.segments):
-        if seg.contacts not in coll:
-            coll[seg.contacts] = _collocation_interval(problem, seg.contacts, d)
-        F = coll[seg.contacts]
+        if seg.mode not in coll:
+            coll[seg.mode] = _collocation_interval(problem, seg.mode, d)
+        F = coll[seg.mode]
         knots = [t[k], *seg.breaks, t[k] + h[k]]
         nknots = [nominal_t[k], *seg.breaks, nominal_t[k + 1]]
         x = starts[k]
         in_seg = (
-            (dense.t >= nominal_t[k])
-            & (dense.t <= nominal_t[k + 1])
-            & np.all(dense.contacts == np.array(seg.contacts), axis=1)
+            (dense.t >= nominal_t[k]) & (dense.t <= nominal_t[k + 1]) & (dense_modes == seg.mode)
         )
-        ts_k, ys_k = dense.t[in_seg], dense.y[in_seg, :N_PHYS]
+        ts_k, ys_k = dense.t[in_seg], dense.y[in_seg, :nd]
 
         def x_nom(tt: np.ndarray, ts_k=ts_k, ys_k=ys_k) -> np.ndarray:
-            """Reference states (N_PHYS, len(tt)) by linear interpolation."""
-            return np.array([np.interp(tt, ts_k, ys_k[:, i]) for i in range(N_PHYS)])
+            """Reference states (n_dyn, len(tt)) by linear interpolation."""
+            return np.array([np.interp(tt, ts_k, ys_k[:, i]) for i in range(nd)])
 
         n_piece = len(knots) - 1
         for q in range(n_piece):
@@ -678,12 +703,12 @@ def collocation_solve(
             m = counts[k][q]
             H = (b - a) / m
             for i in range(m):
-                Xc = ca.reshape(take(N_PHYS * d), N_PHYS, d)
+                Xc = ca.reshape(take(nd * d), nd, d)
                 extra0.append(x_nom(na + (i + tau_c) * (nb - na) / m).ravel(order="F"))
                 r, xb = F(x, Xc, a + i * H, H)
                 res.append(ca.vec(r))
                 if not (i == m - 1 and q == n_piece - 1):
-                    xn = take(N_PHYS)
+                    xn = take(nd)
                     extra0.append(x_nom(np.array([na + (i + 1) * (nb - na) / m])).ravel())
                     res.append(xn - xb)
                     x = xn
@@ -691,9 +716,7 @@ def collocation_solve(
                     x = xb
         if seg.event is not None:
             res.append(starts[k + 1] - problem.reset(k, t[k + 1], x))
-            scale = (
-                problem.p[P.L0] if seg.event[0] == "touchdown" else problem.p[P.M] * problem.p[P.G]
-            )
+            scale = _guard_scale(problem.model, seg.event[0], problem.p)
             res.append(problem.guard(k, t[k + 1], x) / scale)
         else:
             res.append(ca.mtimes(ca.DM(problem._Pi), x) - z)

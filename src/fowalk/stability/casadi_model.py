@@ -1,0 +1,270 @@
+"""A model's flow, guards and resets as CasADi functions, for the sensitivity methods.
+
+The saltation product (:mod:`fowalk.stability.saltation`) and multiple shooting
+(:mod:`fowalk.stability.shooting`) need exact derivatives of a model's vector field, its
+guards and its resets. A model module is written in the single-source style
+(:mod:`fowalk.model.interface`): its functions read their math from module-level names, so
+rebinding those names to CasADi's (``casadi.sin``, ``casadi.if_else`` for ``where``, ...)
+turns the same code into expression graphs. :func:`casadi_function` does that for any
+single-source function, following the functions it calls by bare name into their own
+modules (the walker's ``flow`` calls :func:`fowalk.model.equations.rhs`).
+
+Only the first :func:`n_dyn` entries of the state are differentiated: the *dynamic*
+entries, the ones the field, the guards and the resets read. The entries after them
+(running integrals, ledgers, a foot position that only advances at impacts) never feed
+back; they are passed to the model functions as zeros. A model declares the number as
+``N_DYN`` (default: its ``N_ERR``, :attr:`fowalk.model.interface.Model.n_err`).
+
+Mode sequences come from a reference run's event log: an event names its guard by
+``(name, leg)`` in the mode it left, and the model's transition table gives the reset and
+the slots it writes (:func:`event_of`).
+"""
+
+from __future__ import annotations
+
+import math
+import types
+from collections.abc import Callable
+from functools import cache
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from fowalk.model.backend import MATH_NAMES, _ops
+from fowalk.model.interface import Guard, Model, Transition
+
+__all__ = [
+    "casadi_event",
+    "casadi_function",
+    "casadi_mode",
+    "casadi_variational",
+    "event_of",
+    "mode_after",
+    "mode_before",
+    "n_dyn",
+    "python_function",
+]
+
+# Libraries whose functions are never single-source model code (their modules also bind
+# names such as ``sin``).
+_LIBRARIES = ("numpy", "casadi", "scipy", "math", "builtins", "numba")
+
+
+def _is_model_code(f: Any) -> bool:
+    return (
+        isinstance(f, types.FunctionType)
+        and (f.__module__ or "").split(".")[0] not in _LIBRARIES
+        and any(n in f.__globals__ for n in MATH_NAMES)
+    )
+
+
+class _Rebinder:
+    """Rebinds single-source functions to one backend's math, transitively and cached."""
+
+    def __init__(self, backend: str) -> None:
+        self.ops = _ops(backend)
+        self.globals: dict[int, dict] = {}
+        self.funcs: dict[Any, types.FunctionType] = {}
+
+    def __call__(self, f: Callable) -> types.FunctionType:
+        if f not in self.funcs:
+            if not _is_model_code(f):
+                raise TypeError(
+                    f"{getattr(f, '__qualname__', f)!r} is not a single-source model function "
+                    "(a Python function whose module binds the math names of "
+                    "fowalk.model.interface)"
+                )
+            src = f.__globals__
+            fresh = id(src) not in self.globals
+            if fresh:
+                self.globals[id(src)] = {**src, **self.ops}
+            glb = self.globals[id(src)]
+            g = types.FunctionType(f.__code__, glb, f.__name__, f.__defaults__, f.__closure__)
+            g.__doc__ = f.__doc__
+            self.funcs[f] = g
+            if fresh:  # the functions it may call by bare name (registered first: cycles)
+                for k, v in src.items():
+                    if k not in self.ops and _is_model_code(v):
+                        glb[k] = self(v)
+        return self.funcs[f]
+
+
+@cache
+def _rebinder(backend: str) -> _Rebinder:
+    return _Rebinder(backend)
+
+
+def casadi_function(f: Callable) -> Callable:
+    """``f`` (a single-source model function) with CasADi math: it builds SX/MX graphs.
+
+    Raises
+    ------
+    TypeError
+        ``f`` is not single-source model code (e.g. a numba dispatcher or a library
+        function): it has no CasADi form.
+    """
+    return _rebinder("casadi")(f)
+
+
+def python_function(f: Callable) -> Callable:
+    """``f`` with the ``math`` module's functions and a Python conditional (scalar floats)."""
+    return _rebinder("python")(f)
+
+
+def n_dyn(model: Model) -> int:
+    """Number of dynamic state entries (module doc): ``N_DYN`` of the model, else ``n_err``."""
+    return int(getattr(model.module, "N_DYN", model.n_err))
+
+
+# ---------------------------------------------------------------------------------------
+# Event log
+# ---------------------------------------------------------------------------------------
+def mode_before(model: Model, e: Any) -> int:
+    """The mode an event left (``Event.mode_before``, else its decoded contacts)."""
+    m = getattr(e, "mode_before", None)
+    return int(m) if m is not None else model.encode(tuple(e.contacts_before))
+
+
+def mode_after(model: Model, e: Any) -> int:
+    """The mode an event entered (``Event.mode_after``, else its decoded contacts)."""
+    m = getattr(e, "mode_after", None)
+    return int(m) if m is not None else model.encode(tuple(e.contacts_after))
+
+
+def event_of(
+    model: Model, mode: int, name: str, leg: int, variant: int = 0
+) -> tuple[Guard, Transition]:
+    """The guard of event ``(name, leg)`` watched in ``mode`` and its table entry.
+
+    Raises
+    ------
+    ValueError
+        No guard of that name and leg is watched in ``mode``, or it ends the run.
+    """
+    for g in model.guards(mode, variant):
+        if g.name == name and g.leg == leg:
+            if g.kind != "transition":
+                raise ValueError(f"{model.name}: event {name!r} ends the run ({g.kind})")
+            return g, model.transition(mode, g, variant)
+    raise ValueError(
+        f"{model.name}: no guard {name!r} of leg {leg} is watched in mode {model.mode(mode).name}"
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# CasADi functions of one mode and one event
+# ---------------------------------------------------------------------------------------
+def _symbols(model: Model, n_p: int) -> tuple[ca.SX, ca.SX, ca.SX, list]:
+    nd = n_dyn(model)
+    t = ca.SX.sym("t")
+    y = ca.SX.sym("y", nd)
+    p = ca.SX.sym("p", n_p)
+    yfull = [y[i] for i in range(nd)] + [ca.SX(0.0)] * (model.n_state - nd)
+    return t, y, p, yfull
+
+
+def flow_expr(model: Model, mode: int, t: Any, yfull: list, p: Any) -> ca.SX:
+    """The first ``n_dyn`` entries of ``flow(t, y, p, mode)`` as one CasADi column."""
+    f = casadi_function(model.module.flow)(t, yfull, p, int(mode))
+    return ca.vertcat(*[_sx(fi) for fi in f[: n_dyn(model)]])
+
+
+def _sx(v: Any) -> Any:
+    """A constant entry (a float) as a CasADi scalar; expressions unchanged."""
+    return v if isinstance(v, ca.SX | ca.MX) else ca.SX(float(v))
+
+
+@cache
+def casadi_mode(model: Model, mode: int, n_p: int) -> ca.Function:
+    """CasADi field of ``mode``.
+
+    Returns
+    -------
+    casadi.Function
+        ``(t [s], y (n_dyn,), p (n_p,)) -> (f (n_dyn,), A (n_dyn, n_dyn))`` with
+        ``f = dy/dt`` and ``A = df/dy``.
+    """
+    t, y, p, yf = _symbols(model, n_p)
+    f = flow_expr(model, mode, t, yf, p)
+    return ca.Function(f"mode_{int(mode)}", [t, y, p], [f, ca.jacobian(f, y)], ["t", "y", "p"],
+                       ["f", "A"])  # fmt: skip
+
+
+@cache
+def casadi_variational(model: Model, mode: int, n_p: int) -> ca.Function:
+    """Augmented field ``(t, w, p) -> dw/dt`` with ``w = [y; vec(Phi)]`` (column-major),
+    shape ``(n_dyn + n_dyn**2,)``."""
+    nd = n_dyn(model)
+    t, y, p, _ = _symbols(model, n_p)
+    phi = ca.SX.sym("phi", nd * nd)
+    f, A = casadi_mode(model, mode, n_p)(t, y, p)
+    dphi = ca.mtimes(A, ca.reshape(phi, nd, nd))
+    return ca.Function(f"var_{int(mode)}", [t, ca.vertcat(y, phi), p],
+                       [ca.vertcat(f, ca.reshape(dphi, nd * nd, 1))])  # fmt: skip
+
+
+def guard_expr(guard: Guard, t: Any, yfull: list, p: Any) -> Any:
+    """The guard's value ``fn(t, y, p, *args)`` as a CasADi expression."""
+    return casadi_function(guard.fn)(t, yfull, p, *guard.args)
+
+
+def reset_expr(model: Model, guard: Guard, tr: Transition, t: Any, y: Any, yfull: list,
+               p: Any) -> ca.SX:  # fmt: skip
+    """The post-event dynamic state: ``y`` (a CasADi column of ``n_dyn`` entries) with the
+    Transition's ``slots`` replaced by its reset (slots past ``n_dyn`` are dropped: they do
+    not feed back)."""
+    nd = n_dyn(model)
+    out = [y[i] for i in range(nd)]
+    if tr.reset is not None and tr.slots:
+        args = guard.args if tr.args is None else tr.args
+        vals = casadi_function(tr.reset)(t, yfull, p, *args)
+        if len(vals) != len(tr.slots):
+            raise ValueError(
+                f"{model.name}: the reset of {guard.name!r} returns {len(vals)} values for "
+                f"{len(tr.slots)} slots"
+            )
+        for k, s in enumerate(tr.slots):
+            if int(s) < nd:
+                out[int(s)] = vals[k] + 0.0 * y[0]
+    return ca.vertcat(*out)
+
+
+@cache
+def casadi_event(model: Model, mode: int, name: str, leg: int, variant: int,
+                 n_p: int) -> ca.Function:  # fmt: skip
+    """CasADi guard and reset of event ``(name, leg)`` leaving ``mode``.
+
+    Returns
+    -------
+    casadi.Function
+        ``(t [s], y (n_dyn,), p) -> (g, g_t, g_y (1, n_dyn), R (n_dyn,), R_t (n_dyn,),
+        R_y (n_dyn, n_dyn))``: guard value with its time and state derivatives, and the
+        reset map (identity off the Transition's slots) with its derivatives.
+    """
+    guard, tr = event_of(model, mode, name, leg, variant)
+    t, y, p, yf = _symbols(model, n_p)
+    g = _sx(guard_expr(guard, t, yf, p))
+    R = reset_expr(model, guard, tr, t, y, yf, p)
+    return ca.Function(
+        f"event_{name}_{leg}",
+        [t, y, p],
+        [g, ca.jacobian(g, t), ca.jacobian(g, y), R, ca.jacobian(R, t), ca.jacobian(R, y)],
+        ["t", "y", "p"],
+        ["g", "g_t", "g_y", "R", "R_t", "R_y"],
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# Breakpoints
+# ---------------------------------------------------------------------------------------
+def break_function(model: Model, p: np.ndarray) -> Callable[[float, np.ndarray, int], float]:
+    """``(t, y_full, mode) -> next breakpoint (s)`` from the model's ``next_break`` and
+    ``breaks`` hooks (Python floats); ``inf`` (no splitting) for a model without them."""
+    nb = model.hooks.get("next_break")
+    if nb is None:
+        return lambda t, y, mode: math.inf
+    fn = python_function(nb)
+    bk = model.hooks.get("breaks")
+    breaks = np.asarray(bk(p) if bk is not None else np.zeros(0), dtype=float)
+    return lambda t, y, mode: float(fn(t, y, p, int(mode), breaks))
