@@ -1,13 +1,16 @@
 """Agreement between the multiplier methods at one orbit.
 
 The three methods of :data:`fowalk.stability.METHODS` are independent computations of
-the same Jacobian ``DP``: finite differences of the stride map (with a step study), the
-explicit product of flow Jacobians and saltation matrices, and CasADi sensitivities of the
-multiple-shooting map (implicit differentiation of the event conditions). Their multiplier
-sets are compared by optimal pairing (:func:`fowalk.stability.results.pairing_distance`)
-over the methods that succeeded. Two checks of the orbit itself come with it: the
-multiple-shooting fixed point against Newton's (strobe sections), and on a touchdown
-section the nonzero multipliers of the same gait on the strobe section.
+the same Jacobian ``DP``, for any model of :mod:`fowalk.model.interface`: finite
+differences of the stride map (with a step study), the explicit product of flow Jacobians
+and saltation matrices, and CasADi sensitivities of the multiple-shooting map (implicit
+differentiation of the event conditions). Their multiplier sets are compared by optimal
+pairing (:func:`fowalk.stability.results.pairing_distance`) over the methods that
+succeeded (a method that cannot run for a model, e.g. a hook without a CasADi form, is a
+failed result with its reason, and the others are still compared). Two checks of the
+orbit itself come with it: the multiple-shooting fixed point against Newton's (wherever
+shooting runs), and on the walker's touchdown section the nonzero multipliers of the same
+gait on the strobe section.
 """
 
 from __future__ import annotations
@@ -124,7 +127,8 @@ def method_agreement(
     ok = [k for k in METHODS if res[k].ok]
     pairs = {f"{a}_vs_{b}": pairing_distance(res[a].multipliers, res[b].multipliers)
              for a, b in itertools.combinations(ok, 2)}  # fmt: skip
-    checks: dict = {"fd_step_spread": res["fd"].spread if res["fd"].ok else None}
+    fd = res.get("fd")
+    checks: dict = {"fd_step_spread": fd.spread if fd is not None and fd.ok else None}
     if fixed_point:
         checks.update(_orbit_checks(orbit, feedback, res))
     return MethodAgreement(feedback, res, pairs, checks)
@@ -136,14 +140,15 @@ def _orbit_checks(orbit: Orbit, feedback: bool, res: dict) -> dict:
     from fowalk.stability.orbits import on_section
 
     out: dict = {}
-    kind = orbit.section.kind
-    if kind == "strobe" and res["shooting"].ok:
+    if res["shooting"].ok:
+        # the multiple-shooting fixed point (strobe, or an event section of a model that
+        # does not read the clock) against the orbit's
         sol = shooting.solve(shooting.ShootingProblem(orbit))
         out["shooting_vs_newton_fixed_point"] = float(np.max(np.abs(sol.z - orbit.z)))
         out["shooting_residuals"] = sol.residuals
         if not sol.converged:
             out["shooting_solve"] = sol.message
-    elif kind == "touchdown" and res["saltation"].ok:
+    if getattr(orbit.section, "kind", None) == "touchdown" and res["saltation"].ok:
         from fowalk.maps.section import strobe_section
 
         # the same gait on the strobe: its nonzero multipliers must be the same

@@ -23,6 +23,7 @@ the slots it writes (:func:`event_of`).
 from __future__ import annotations
 
 import math
+import re
 import types
 from collections.abc import Callable
 from functools import cache
@@ -155,6 +156,11 @@ def event_of(
 # ---------------------------------------------------------------------------------------
 # CasADi functions of one mode and one event
 # ---------------------------------------------------------------------------------------
+def _name(*parts: object) -> str:
+    """A valid CasADi function name (letters, digits, single underscores) from ``parts``."""
+    return re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9]", "_", "_".join(str(x) for x in parts)))
+
+
 def _symbols(model: Model, n_p: int) -> tuple[ca.SX, ca.SX, ca.SX, list]:
     nd = n_dyn(model)
     t = ca.SX.sym("t")
@@ -247,7 +253,7 @@ def casadi_event(model: Model, mode: int, name: str, leg: int, variant: int,
     g = _sx(guard_expr(guard, t, yf, p))
     R = reset_expr(model, guard, tr, t, y, yf, p)
     return ca.Function(
-        f"event_{name}_{leg}",
+        _name("event", name, "body" if leg < 0 else f"leg{leg}"),
         [t, y, p],
         [g, ca.jacobian(g, t), ca.jacobian(g, y), R, ca.jacobian(R, t), ca.jacobian(R, y)],
         ["t", "y", "p"],

@@ -10,10 +10,13 @@
     Jacobians and saltation matrices.
 ``"shooting"``
     :func:`fowalk.stability.shooting.shooting_multipliers`: CasADi sensitivities of the
-    multiple-shooting map (strobe sections only).
+    multiple-shooting map (strobe sections, and event sections of models that do not read
+    the clock).
 
-Every method returns a :class:`fowalk.stability.results.MultiplierResult`; a method that
-fails returns one with its failure :class:`~fowalk.stability.results.Status` and reason.
+Every method returns a :class:`fowalk.stability.results.MultiplierResult`, for any model of
+:mod:`fowalk.model.interface`; a method that fails, or cannot run for the model (a hook
+without a CasADi form, a section the formulation does not cover), returns one with its
+failure :class:`~fowalk.stability.results.Status` and reason.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from collections.abc import Callable
 
 from fowalk.stability.floquet import fd_multipliers
 from fowalk.stability.orbits import Orbit
-from fowalk.stability.results import MultiplierResult
+from fowalk.stability.results import MultiplierResult, Status
 from fowalk.stability.saltation import saltation_multipliers
 from fowalk.stability.shooting import shooting_multipliers
 
@@ -67,4 +70,8 @@ def multipliers(
     """
     if method not in METHODS:
         raise ValueError(f"method = {method!r} is not valid; valid values: {', '.join(METHODS)}")
-    return METHODS[method](orbit, feedback=feedback, **options)
+    try:
+        return METHODS[method](orbit, feedback=feedback, **options)
+    except NotImplementedError as exc:  # the method does not cover this model or section
+        return MultiplierResult.failure(method, Status.NOT_AVAILABLE, str(exc), orbit.section,
+                                        feedback)  # fmt: skip

@@ -90,6 +90,7 @@ __all__ = [
     "monodromy",
     "saltation_matrix",
     "saltation_multipliers",
+    "section_chart",
     "section_maps",
 ]
 
@@ -428,7 +429,7 @@ def saltation_multipliers(
             params = orbit.params
             if not feedback:
                 params, info = frozen_placement(orbit, rtol=sim_rtol)
-        if isinstance(orbit.section, EventSection):
+        if is_event_section(orbit.section):
             fac, DP = event_factors(orbit.z, params, orbit.section, rtol=rtol, sim_rtol=sim_rtol)
         else:
             fac = monodromy(orbit.z, params, orbit.section, rtol=rtol, sim_rtol=sim_rtol)
@@ -458,6 +459,112 @@ def saltation_multipliers(
 # ---------------------------------------------------------------------------------------
 # Event sections
 # ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Stride:
+    """One stride between two crossings of an event section: start ``(t0, y0)``, the
+    events up to and including the crossing, the state ``y1`` on the section at ``t1``."""
+
+    t0: float
+    y0: np.ndarray
+    events: tuple
+    t1: float
+    y1: np.ndarray
+
+
+@dataclass(frozen=True)
+class SectionChart:
+    """The charts of an event section for the sensitivity methods.
+
+    ``start(z) -> (t, y, mode)`` is the state on the section (just after its event) with
+    coordinates ``z``; ``coords(t, y) -> z`` its inverse; ``event`` the ``(name, leg)`` it
+    sits on (``None`` for the walker's apex, a zero of ``vy`` between events); ``stride(z,
+    rtol)`` one reference stride to the next crossing (its event log). Built by
+    :func:`section_chart` from the walker's sections (:mod:`fowalk.maps.section`) or from
+    an interface section (``lift`` and state-entry ``coords``,
+    :class:`fowalk.model.interface.EventSection`).
+    """
+
+    model: Model
+    params: object
+    section: object
+    event: tuple[str, int] | None
+    count: int
+    scales: np.ndarray
+
+    def start(self, z: np.ndarray) -> tuple[float, np.ndarray, int]:
+        """Time (s), full state and mode on the section at coordinates ``z``."""
+        sec = self.section
+        if hasattr(sec, "lift"):
+            t, y, mode = sec.lift(np.asarray(z, dtype=float), self.params)
+            return float(t), np.asarray(y, dtype=float), int(mode)
+        t, y = section_start(z, self.params, sec)
+        return float(t), np.asarray(y, dtype=float), self.model.encode(tuple(sec.contacts))
+
+    def coords(self, t: float, y: np.ndarray) -> np.ndarray:
+        """Section coordinates of the state ``y`` at ``t``."""
+        sec = self.section
+        if hasattr(sec, "lift"):
+            idx = [int(self.model.state[c]) for c in sec.coords]
+            return np.asarray(y, dtype=float)[idx].copy()
+        return np.asarray(sec.coords(t, y), dtype=float)
+
+    def stride(self, z: np.ndarray, rtol: float) -> _Stride:
+        """The reference engine's stride from ``z`` to the next crossing.
+
+        Raises
+        ------
+        StrideFailed
+            The run ends (falls) or does not cross the section again.
+        """
+        sec = self.section
+        if not hasattr(sec, "lift"):
+            m = event_map(z, self.params, sec, engine="reference", rtol=rtol, keep=True)
+            if not m.ok:
+                raise StrideFailed(f"the stride from z did not return to the section: {m.message}")
+            tr = m.result
+            return _Stride(tr.t0, tr.y0, tuple(tr.events), tr.t1, tr.y1)
+        from fowalk.sim.api import simulate
+
+        t0, y0, mode0 = self.start(z)
+        name, leg = self.event
+        duration = 2.0
+        for _ in range(5):
+            r = simulate(self.params, y0, mode0, engine="reference", t0=t0, duration=duration,
+                         rtol=rtol, atol=rtol, sample_dt=duration)  # fmt: skip
+            hits = [i for i, e in enumerate(r.events) if e.name == name and e.leg == leg]
+            if len(hits) >= self.count:
+                evs = tuple(r.events[: hits[self.count - 1] + 1])
+                e = evs[-1]
+                return _Stride(t0, y0, evs, float(e.t), np.asarray(e.y_after, dtype=float))
+            if not r.ok:
+                break
+            duration *= 4.0
+        raise StrideFailed(
+            f"the stride from z did not reach {name} within {duration:g} s: "
+            f"{r.status.value} ({r.message})"
+        )
+
+
+def section_chart(section, params) -> SectionChart:
+    """The :class:`SectionChart` of an event section for ``params``."""
+    model = model_of(params)
+    if hasattr(section, "lift"):
+        event = (section.event, int(getattr(section, "leg", -1)))
+        count = int(getattr(section, "count", 1))
+        scales = np.asarray(getattr(section, "scales", np.ones(len(section.coords))), dtype=float)
+    else:  # fowalk.maps.section.EventSection (the walker's touchdown and apex)
+        event = None if section.kind == "apex" else _section_event(section)
+        count, scales = 1, np.asarray(section.scales, dtype=float)
+    return SectionChart(model, params, section, event, count, scales)
+
+
+def is_event_section(section) -> bool:
+    """True for a section at an event (or the walker's apex), False for a strobe."""
+    return isinstance(section, EventSection) or (
+        hasattr(section, "lift") and hasattr(section, "event")
+    )
+
+
 def _fd(fun: Callable, x: np.ndarray, h: np.ndarray) -> np.ndarray:
     """Central differences of a smooth map (used for the section charts only)."""
     cols = []
@@ -501,29 +608,26 @@ def event_factors(
         before the final crossing; ``events`` ends with the crossing (``dg_dt``).
     DP : ndarray, shape (dim, dim)
     """
-    model = model_of(params)
+    ch = section_chart(section, params)
+    model = ch.model
     nd = n_dyn(model)
     p = params.vector()
-    m = event_map(z, params, section, engine="reference", rtol=sim_rtol, keep=True)
-    if not m.ok:
-        raise StrideFailed(f"the stride from z did not return to the section: {m.message}")
-    tr = m.result
+    tr = ch.stride(z, sim_rtol)
     t0, y0 = tr.t0, tr.y0
-    h = 1e-6 * section.scales
+    h = 1e-6 * ch.scales
 
     def start(zz: np.ndarray) -> np.ndarray:
-        tt, yy = section_start(zz, params, section)
+        tt, yy, _ = ch.start(zz)
         return np.append(yy[:nd], tt)
 
     S0 = _fd(start, np.asarray(z, dtype=float), h)
-    mode0 = model.encode(tuple(int(c) for c in section.contacts))
+    mode0 = ch.start(z)[2]
     f0 = _field(model, mode0, t0, y0[:nd], p)
     E = S0[:nd] - np.outer(f0, S0[nd])
     prod = _Product(model, p, t0, y0, mode0, rtol)
     evs = list(tr.events)
-    on_event = section.kind != "apex"  # the apex is a zero of vy, not an event of the log
-    if on_event:
-        name, leg = _section_event(section)
+    if ch.event is not None:
+        name, leg = ch.event
         last = max(i for i, e in enumerate(evs) if e.name == name and e.leg == leg)
         if last != len(evs) - 1:
             raise NotImplementedError("events simultaneous with the section's event")
@@ -535,7 +639,7 @@ def event_factors(
         g_y = info["g_y"]
         f_plus = _field(model, info["mode_after"], e.t, info["y_plus"], p)
         gdot = info["dg_dt"]
-    else:
+    else:  # the walker's apex: a zero of vy, not an event of the log
         for e in evs:
             Xi, _ = prod.event(e)
             prod.jump(e, Xi)
@@ -556,7 +660,7 @@ def event_factors(
     def chart(v: np.ndarray) -> np.ndarray:
         yy = y1.copy()
         yy[:nd] = v[:nd]
-        return section.coords(v[nd], yy)
+        return ch.coords(v[nd], yy)
 
     C = _fd(chart, np.append(y1[:nd], tr.t1), np.full(nd + 1, 1e-6))
     C_y, C_t = C[:, :nd], C[:, nd]

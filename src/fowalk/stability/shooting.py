@@ -82,7 +82,7 @@ from fowalk.stability.casadi_model import (
 )
 from fowalk.stability.orbits import Orbit, OrbitStatus, StrideFailed, frozen_placement
 from fowalk.stability.results import MultiplierResult, Status
-from fowalk.stability.saltation import section_maps
+from fowalk.stability.saltation import is_event_section, section_maps
 
 __all__ = [
     "CollocationSolution",
@@ -150,15 +150,18 @@ class ShootingProblem:
         first built; for numeric evaluation (``analysis/bench_routes.py``).
     """
 
-    def __init__(
-        self,
-        orbit: Orbit,
-        params: Any = None,
-        *,
-        rtol: float = 1e-12,
-        plugin: str = "cvodes",
-        jit: bool = False,
-    ) -> None:
+    #: The residuals that vanish on the orbit, by name (each a method and a ``*_expr``).
+    RESIDUALS = ("dynamics_defect", "event_condition", "periodicity", "clock_consistency")
+
+    def __new__(cls, orbit: Orbit, *args: Any, **kwargs: Any):
+        if cls is ShootingProblem and is_event_section(orbit.section):
+            from fowalk.stability.shooting_events import EventShootingProblem
+
+            cls = EventShootingProblem
+        return super().__new__(cls)
+
+    def _setup(self, orbit: Orbit, params: Any, rtol: float, plugin: str, jit: bool) -> None:
+        """What every formulation shares: model, parameters, integrator options."""
         if plugin not in ("cvodes", "erk"):
             raise ValueError(f"plugin = {plugin!r} is not valid; valid values: cvodes, erk")
         self.plugin = plugin
@@ -176,6 +179,19 @@ class ShootingProblem:
         self.nd = n_dyn(self.model)
         self.variant = self.model.variant(self.p)
         self.rtol = rtol
+        self._integrators: dict = {}
+        self._funcs: dict[str, ca.Function] = {}
+
+    def __init__(
+        self,
+        orbit: Orbit,
+        params: Any = None,
+        *,
+        rtol: float = 1e-12,
+        plugin: str = "cvodes",
+        jit: bool = False,
+    ) -> None:
+        self._setup(orbit, params, rtol, plugin, jit)
         self.dim = self.section.dim
         self.T = self.section.period
         self.t0 = self.section.time(crossing_index(self.params))
@@ -203,14 +219,13 @@ class ShootingProblem:
         self.segments = tuple(segs)
         self.n_seg = len(segs)
         self.reference = r
+        self.nominal_times = times
         # nominal unknowns from the reference stride
         xs = [np.asarray(e.y_after[: self.nd], dtype=float) for e in r.events]
         h = np.diff(times)
         self.w_reference = self.pack(np.asarray(orbit.z, dtype=float), xs, h)
-        self._integrators: dict = {}
         self._E, self._Pi = section_maps(self.section, self.model)
         self._W = ca.MX.sym("W", self.n_unknowns)
-        self._funcs: dict[str, ca.Function] = {}
 
     # ----------------------------------------------------------------------------------
     # unknowns
@@ -345,7 +360,25 @@ class ShootingProblem:
         """``sum h - T`` (s), shape ``(1,)``."""
         return np.asarray(self._function("clock_consistency")(W)).ravel()
 
-    RESIDUALS = ("dynamics_defect", "event_condition", "periodicity", "clock_consistency")
+    def dense_reference(self, sample_dt: float):
+        """The reference stride again, sampled every ``sample_dt`` s (a SimResult)."""
+        return simulate_reference(
+            self.params, self.section.to_state(self.w_reference[: self.dim]),
+            self.section.contacts, t0=self.t0, duration=self.T, rtol=1e-11, atol=1e-11,
+            sample_dt=sample_dt,
+        )  # fmt: skip
+
+    def section_z(self, W: np.ndarray) -> np.ndarray:
+        """The section coordinates of the orbit ``W`` starts on, shape ``(dim,)``."""
+        return np.array(self.unpack(W)[0], dtype=float).ravel()
+
+    def stride_jacobian(self, abstol: float | None, z: np.ndarray) -> np.ndarray:
+        """``DP = dP/dz`` at ``z`` through the inner rootfinder, shape ``(dim, dim)``."""
+        Pmap, v0 = self.stride_map_function(abstol=abstol)
+        zs = ca.MX.sym("z", self.dim)
+        vg = ca.MX.sym("vg", v0.size)
+        Pz, _ = Pmap(vg, zs)
+        return np.array(ca.Function("DP", [vg, zs], [ca.jacobian(Pz, zs)])(v0, z))
 
     def residual_expr(self, W):
         """All residuals stacked (``n_unknowns`` entries: the system is square).
@@ -477,10 +510,10 @@ def solve(
     Ws = np.asarray(rf(W0, ca.DM.zeros(0))).ravel()
     status, msg = _rootfinder_outcome(rf, abstol)
     res = {name: float(np.max(np.abs(getattr(problem, name)(Ws)))) for name in problem.RESIDUALS}
-    z, _, h = problem.unpack(Ws)
+    _, _, h = problem.unpack(Ws)
     times = problem.t0 + np.cumsum(h)[:-1]
-    return ShootingSolution(np.array(z), Ws, times, res, time.perf_counter() - tic, problem,
-                            status, msg)  # fmt: skip
+    zs = problem.section_z(Ws)
+    return ShootingSolution(zs, Ws, times, res, time.perf_counter() - tic, problem, status, msg)
 
 
 def _rootfinder_outcome(rf: ca.Function, abstol: float) -> tuple[OrbitStatus, str]:
@@ -512,7 +545,8 @@ def shooting_multipliers(
     Parameters
     ----------
     orbit : Orbit
-        On a strobe section (the formulation is for clock sections only).
+        On a strobe section, or on an event section of a model that does not read the
+        clock along the orbit (:class:`fowalk.stability.shooting_events.EventShootingProblem`).
     feedback : bool
         Foot-placement feedback on, or frozen at the orbit's value.
     z : ndarray, shape (dim,), optional
@@ -530,31 +564,24 @@ def shooting_multipliers(
     """
     tic = time.perf_counter()
     params, info = orbit.params, {}
-    if orbit.section.kind != "strobe":
-        return MultiplierResult.failure(
-            "shooting", Status.NOT_AVAILABLE,
-            "multiple shooting is formulated on the strobe section only", orbit.section, feedback,
-        )  # fmt: skip
     try:
         if not feedback:
             params, info = frozen_placement(orbit)
         prob = ShootingProblem(orbit, params, rtol=rtol)
-    except NotImplementedError as exc:
-        return MultiplierResult.failure("shooting", Status.NOT_AVAILABLE, str(exc), orbit.section,
+    except (NotImplementedError, TypeError, ValueError) as exc:
+        # a formulation the mode sequence or section does not fit, or a model function
+        # without a CasADi form (TypeError from the binding)
+        msg = str(exc) if not isinstance(exc, TypeError) else f"no CasADi form: {exc}"
+        return MultiplierResult.failure("shooting", Status.NOT_AVAILABLE, msg, orbit.section,
                                         feedback, info=info)  # fmt: skip
     except StrideFailed as exc:
         return MultiplierResult.failure("shooting", Status.STRIDE_FAILED, str(exc),
                                         orbit.section, feedback, info=info)  # fmt: skip
-    Pmap, v0 = prob.stride_map_function(abstol=inner_abstol)
-    zs = ca.MX.sym("z", prob.dim)
-    vg = ca.MX.sym("vg", v0.size)
-    Pz, _ = Pmap(vg, zs)
-    jac = ca.Function("DP", [vg, zs], [ca.jacobian(Pz, zs)])
     z = orbit.z if z is None else np.asarray(z, dtype=float)
     info = {**info, "method": "shooting", "cvodes_rtol": rtol,
             "inner_abstol": prob.inner_abstol(inner_abstol)}  # fmt: skip
     try:
-        DP = np.array(jac(v0, z))
+        DP = prob.stride_jacobian(inner_abstol, z)
     except RuntimeError as exc:  # CasADi: the inner Newton did not converge
         msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else repr(exc)
         status = Status.ROOTFINDER_FAILED if "rootfinder" in msg else Status.INTEGRATION_FAILED
@@ -648,18 +675,13 @@ def collocation_solve(
     tic = time.perf_counter()
     d = degree
     tau_c = np.asarray(ca.collocation_points(d, "legendre"))
-    ref = problem.reference
     # a densely sampled reference stride for the warm start of the collocation states
-    dense = simulate_reference(
-        problem.params, problem.section.to_state(problem.w_reference[: problem.dim]),
-        problem.section.contacts, t0=problem.t0, duration=problem.T, rtol=1e-11, atol=1e-11,
-        sample_dt=1e-3,
-    )  # fmt: skip
+    dense = problem.dense_reference(1e-3)
     dense_modes = getattr(dense, "modes", None)
     if dense_modes is None:
         dense_modes = np.array([problem.model.encode(tuple(c)) for c in dense.contacts])
     coll = {}
-    nominal_t = [problem.t0] + [e.t for e in ref.events] + [problem.t0 + problem.T]
+    nominal_t = problem.nominal_times
     # interval counts per piece, fixed from the nominal orbit
     counts = []
     for k, seg in enumerate(problem.segments):
@@ -714,13 +736,19 @@ def collocation_solve(
                     x = xn
                 else:
                     x = xb
-        if seg.event is not None:
-            res.append(starts[k + 1] - problem.reset(k, t[k + 1], x))
-            scale = _guard_scale(problem.model, seg.event[0], problem.p)
-            res.append(problem.guard(k, t[k + 1], x) / scale)
-        else:
+        t_end = t[k] + h[k]
+        if seg.event is None:  # strobe: the section coordinates close the orbit
             res.append(ca.mtimes(ca.DM(problem._Pi), x) - z)
-    res.append(ca.sum1(h) - problem.T)
+            continue
+        scale = _guard_scale(problem.model, seg.event[0], problem.p)
+        if k < problem.n_seg - 1:
+            res.append(starts[k + 1] - problem.reset(k, t[k + 1], x))
+            res.append(problem.guard(k, t[k + 1], x) / scale)
+        else:  # event section: the section's event closes the orbit
+            res.append(problem.guard(k, t_end, x) / scale)
+            res.append(starts[0] - problem.reset(k, t_end, x))
+    if "clock_consistency" in problem.RESIDUALS:
+        res.append(ca.sum1(h) - problem.T)
     assert pos[0] == V.size1()
     G = ca.Function("G", [V, ca.MX.sym("q", 0)], [ca.vertcat(*res)])
     if G.size1_out(0) != V.size1():
@@ -731,8 +759,14 @@ def collocation_solve(
     Vs = np.asarray(rf(v0, ca.DM.zeros(0))).ravel()
     status, msg = _rootfinder_outcome(rf, 1e-12)
     max_res = float(np.max(np.abs(np.asarray(G(Vs, ca.DM.zeros(0))))))
-    zs, _, hs = problem.unpack(Vs[: problem.n_unknowns])
+    _, _, hs = problem.unpack(Vs[: problem.n_unknowns])
     times = problem.t0 + np.cumsum(hs)[:-1]
     return CollocationSolution(
-        np.array(zs), times, int(V.size1()), max_res, time.perf_counter() - tic, status, msg
+        problem.section_z(Vs[: problem.n_unknowns]),
+        times,
+        int(V.size1()),
+        max_res,
+        time.perf_counter() - tic,
+        status,
+        msg,
     )
