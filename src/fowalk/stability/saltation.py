@@ -68,6 +68,7 @@ from scipy.integrate import solve_ivp
 
 from fowalk.maps.returnmap import crossing_index, event_map, section_start
 from fowalk.maps.section import EventSection, Section
+from fowalk.model.interface import EventSection as InterfaceEventSection
 from fowalk.model.interface import Model
 from fowalk.model.registry import model_of
 from fowalk.sim.reference import simulate_reference
@@ -194,6 +195,8 @@ def section_maps(section: Section, model: Model | None = None) -> tuple[np.ndarr
     if model is None:
         model = _section_model(section)
     nd = n_dyn(model)
+    if getattr(section, "index", None) is None:
+        return _chart_maps(section, nd)
     n = section.dim
     E = np.zeros((nd, n))
     Pi = np.zeros((n, nd))
@@ -476,12 +479,12 @@ class SectionChart:
     """The charts of an event section for the sensitivity methods.
 
     ``start(z) -> (t, y, mode)`` is the state on the section (just after its event) with
-    coordinates ``z``; ``coords(t, y) -> z`` its inverse; ``event`` the ``(name, leg)`` it
-    sits on (``None`` for the walker's apex, a zero of ``vy`` between events); ``stride(z,
-    rtol)`` one reference stride to the next crossing (its event log). Built by
-    :func:`section_chart` from the walker's sections (:mod:`fowalk.maps.section`) or from
-    an interface section (``lift`` and state-entry ``coords``,
-    :class:`fowalk.model.interface.EventSection`).
+    coordinates ``z``; ``coords(t, y) -> z`` its inverse; ``event`` the ``(name, leg)`` of
+    the log it sits on, or ``None`` for a section that is a zero of its own ``guard`` (the
+    walker's apex, ``vy = 0`` between events); ``stride(z, rtol)`` one reference stride to
+    the next crossing. Built by :func:`section_chart` from a section of
+    :mod:`fowalk.maps.section` or from a model's declaration
+    (:class:`fowalk.model.interface.EventSection`: ``lift`` and state-entry ``coords``).
     """
 
     model: Model
@@ -491,22 +494,65 @@ class SectionChart:
     count: int
     scales: np.ndarray
 
+    @property
+    def _declared(self) -> bool:
+        return isinstance(self.section, InterfaceEventSection)
+
     def start(self, z: np.ndarray) -> tuple[float, np.ndarray, int]:
         """Time (s), full state and mode on the section at coordinates ``z``."""
         sec = self.section
-        if hasattr(sec, "lift"):
+        if self._declared:
             t, y, mode = sec.lift(np.asarray(z, dtype=float), self.params)
             return float(t), np.asarray(y, dtype=float), int(mode)
         t, y = section_start(z, self.params, sec)
-        return float(t), np.asarray(y, dtype=float), self.model.encode(tuple(sec.contacts))
+        mode = getattr(sec, "mode", None)
+        if not isinstance(mode, int | np.integer):
+            mode = self.model.encode(tuple(sec.contacts))
+        return float(t), np.asarray(y, dtype=float), int(mode)
 
     def coords(self, t: float, y: np.ndarray) -> np.ndarray:
         """Section coordinates of the state ``y`` at ``t``."""
         sec = self.section
-        if hasattr(sec, "lift"):
+        if self._declared:
             idx = [int(self.model.state[c]) for c in sec.coords]
             return np.asarray(y, dtype=float)[idx].copy()
         return np.asarray(sec.coords(t, y), dtype=float)
+
+    def coords_jacobian(self, t: float, y: np.ndarray, nd: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(C_y (dim, nd), C_t (dim,))``: derivatives of :meth:`coords` at ``(t, y)``;
+        exact for a declared section (state entries), central differences (step 1e-6; a
+        smooth chart) otherwise."""
+        if self._declared:
+            C_y = np.zeros((len(self.section.coords), nd))
+            for k, c in enumerate(self.section.coords):
+                C_y[k, int(self.model.state[c])] = 1.0
+            return C_y, np.zeros(len(self.section.coords))
+
+        def chart(v: np.ndarray) -> np.ndarray:
+            yy = np.array(y, dtype=float)
+            yy[:nd] = v[:nd]
+            return self.coords(v[nd], yy)
+
+        C = _fd(chart, np.append(np.asarray(y, dtype=float)[:nd], t), np.full(nd + 1, 1e-6))
+        return C[:, :nd], C[:, nd]
+
+    def section_guard(self, t: float, y: np.ndarray, p: np.ndarray, nd: int) -> tuple:
+        """``(g_t, g_y (nd,))`` of the section's own guard at ``(t, y)``: the walker's apex
+        ``g = vy`` exactly, a declared ``guard(t, y, params)`` by central differences (step
+        1e-7; the guards of sections are smooth)."""
+        fn = getattr(self.section, "guard", None)
+        if not callable(fn):  # the walker's apex of fowalk.maps.section: g = vy
+            g_y = np.zeros(nd)
+            g_y[3] = 1.0
+            return 0.0, g_y
+
+        def g(v: np.ndarray) -> float:
+            yy = np.array(y, dtype=float)
+            yy[:nd] = v[:nd]
+            return float(fn(v[nd], yy, self.params))
+
+        d = _fd(g, np.append(np.asarray(y, dtype=float)[:nd], t), np.full(nd + 1, 1e-7))
+        return float(d[nd]), d[:nd]
 
     def stride(self, z: np.ndarray, rtol: float) -> _Stride:
         """The reference engine's stride from ``z`` to the next crossing.
@@ -516,9 +562,8 @@ class SectionChart:
         StrideFailed
             The run ends (falls) or does not cross the section again.
         """
-        sec = self.section
-        if not hasattr(sec, "lift"):
-            m = event_map(z, self.params, sec, engine="reference", rtol=rtol, keep=True)
+        if not self._declared:
+            m = event_map(z, self.params, self.section, engine="reference", rtol=rtol, keep=True)
             if not m.ok:
                 raise StrideFailed(f"the stride from z did not return to the section: {m.message}")
             tr = m.result
@@ -548,21 +593,23 @@ class SectionChart:
 def section_chart(section, params) -> SectionChart:
     """The :class:`SectionChart` of an event section for ``params``."""
     model = model_of(params)
-    if hasattr(section, "lift"):
+    if isinstance(section, InterfaceEventSection):
+        return SectionChart(model, params, section, (section.event, int(section.leg)),
+                            int(section.count), np.ones(len(section.coords)))  # fmt: skip
+    scales = np.asarray(section.scales, dtype=float)
+    count = int(getattr(section, "count", 1))
+    if callable(getattr(section, "guard", None)):
+        event = None  # a zero of the section's own guard
+    elif isinstance(getattr(section, "event", None), str):
         event = (section.event, int(getattr(section, "leg", -1)))
-        count = int(getattr(section, "count", 1))
-        scales = np.asarray(getattr(section, "scales", np.ones(len(section.coords))), dtype=float)
-    else:  # fowalk.maps.section.EventSection (the walker's touchdown and apex)
-        event = None if section.kind == "apex" else _section_event(section)
-        count, scales = 1, np.asarray(section.scales, dtype=float)
+    else:  # the walker's touchdown (left leg) and apex of fowalk.maps.section
+        event = None if section.kind == "apex" else (section.kind, 0)
     return SectionChart(model, params, section, event, count, scales)
 
 
 def is_event_section(section) -> bool:
-    """True for a section at an event (or the walker's apex), False for a strobe."""
-    return isinstance(section, EventSection) or (
-        hasattr(section, "lift") and hasattr(section, "event")
-    )
+    """True for a section at an event or at a zero of its own guard, False for a strobe."""
+    return isinstance(section, EventSection | InterfaceEventSection)
 
 
 def _fd(fun: Callable, x: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -639,33 +686,40 @@ def event_factors(
         g_y = info["g_y"]
         f_plus = _field(model, info["mode_after"], e.t, info["y_plus"], p)
         gdot = info["dg_dt"]
-    else:  # the walker's apex: a zero of vy, not an event of the log
+    else:  # a zero of the section's own guard (no reset: Xi = I), between events
         for e in evs:
             Xi, _ = prod.event(e)
             prod.jump(e, Xi)
         y_end = prod.flow_to(tr.t1)
         f_plus = _field(model, prod.mode, tr.t1, y_end, p)
-        g_y = np.zeros(nd)
-        g_y[3] = 1.0  # g = vy
-        gdot = float(f_plus[3])
+        g_t, g_y = ch.section_guard(tr.t1, tr.y1, p, nd)
+        gdot = float(g_t + g_y @ f_plus)
         if not gdot < 0.0:
             raise SaltationUndefined(
-                f"the apex at t = {tr.t1:.6f} s is not transversal (ay = {gdot})"
+                f"the {section.kind} at t = {tr.t1:.6f} s is not transversal (dg/dt = {gdot})"
             )
         Xi = np.eye(nd)
-        prod.events.append({"t": tr.t1, "name": "apex", "dg_dt": gdot,
+        prod.events.append({"t": tr.t1, "name": section.kind, "dg_dt": gdot,
                             "drift": float(np.max(np.abs(y_end - tr.y1[:nd])))})  # fmt: skip
-    y1 = np.array(tr.y1, dtype=float)
-
-    def chart(v: np.ndarray) -> np.ndarray:
-        yy = y1.copy()
-        yy[:nd] = v[:nd]
-        return ch.coords(v[nd], yy)
-
-    C = _fd(chart, np.append(y1[:nd], tr.t1), np.full(nd + 1, 1e-6))
-    C_y, C_t = C[:, :nd], C[:, nd]
+    C_y, C_t = ch.coords_jacobian(tr.t1, np.array(tr.y1, dtype=float), nd)
     DP = (C_y @ (Xi - np.outer(f_plus, g_y) / gdot) - np.outer(C_t, g_y) / gdot) @ prod.M @ E
     return SaltationFactors(t0, tr.t1, prod.segments, prod.events, prod.M), DP
+
+
+def _chart_maps(section, nd: int) -> tuple[np.ndarray, np.ndarray]:
+    """``E``, ``Pi`` of a strobe section that declares no index table: central differences
+    of its chart at ``z = 0`` (step 1; exact for the linear charts of state-entry
+    coordinates, to rounding)."""
+    z0 = np.zeros(section.dim)
+    E = _fd(lambda z: section.to_state(z)[:nd], z0, np.ones(section.dim))
+    y0 = section.to_state(z0)
+
+    def proj(v: np.ndarray) -> np.ndarray:
+        y = y0.copy()
+        y[:nd] = v
+        return section.from_state(y)
+
+    return E, _fd(proj, y0[:nd].copy(), np.ones(nd))
 
 
 def _section_model(section: Section) -> Model:
@@ -679,9 +733,3 @@ def _section_model(section: Section) -> Model:
 
         params = WalkerParams()
     return model_of(params)
-
-
-def _section_event(section: EventSection) -> tuple[str, int]:
-    """The event ``(name, leg)`` an event section sits on (the walker's touchdown section:
-    its ``kind``, the left leg)."""
-    return getattr(section, "event", None) or section.kind, int(getattr(section, "leg", 0))

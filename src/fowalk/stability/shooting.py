@@ -509,7 +509,9 @@ def solve(
     W0 = problem.w_reference if W0 is None else np.asarray(W0, dtype=float)
     Ws = np.asarray(rf(W0, ca.DM.zeros(0))).ravel()
     status, msg = _rootfinder_outcome(rf, abstol)
-    res = {name: float(np.max(np.abs(getattr(problem, name)(Ws)))) for name in problem.RESIDUALS}
+    # (a residual block may be empty: one segment has no inner events)
+    res = {name: float(np.max(np.abs(getattr(problem, name)(Ws)), initial=0.0))
+           for name in problem.RESIDUALS}  # fmt: skip
     _, _, h = problem.unpack(Ws)
     times = problem.t0 + np.cumsum(h)[:-1]
     zs = problem.section_z(Ws)

@@ -23,8 +23,9 @@ There is no clock: the system is square, ``n n_dyn + n`` equations in as many un
 return map in section coordinates, ``DP = C (dP_x/dx_0) E``, with ``P_x`` the map of the
 dynamic state from one crossing to the next (the inner rootfinder solves the defects and
 event conditions for ``x_1 .. x_{n-1}, h`` given ``x_0``; CasADi differentiates through
-it), ``E = dx_0/dz`` the derivative of the section's lift and ``C = dz/dy`` that of its
-coordinates (central differences, step 1e-6: the charts are smooth).
+it), ``E = dx_0/dz`` the derivative of the section's lift (central differences, step
+1e-6: the charts are smooth) and ``C = dz/dy`` that of its coordinates
+(:meth:`fowalk.stability.saltation.SectionChart.coords_jacobian`).
 
 A dynamic state entry that drifts from stride to stride (a forward position) has no
 periodic value: a model with one must keep it out of the dynamic entries (``N_DYN``) or
@@ -255,12 +256,7 @@ class EventShootingProblem(ShootingProblem):
         def lift(zz: np.ndarray) -> np.ndarray:
             return self.chart.start(zz)[1][:nd]
 
-        def coords(x: np.ndarray) -> np.ndarray:
-            y = y1.copy()
-            y[:nd] = x
-            return self.chart.coords(t0, y)
-
         z = np.asarray(z, dtype=float)
         E = _fd(lift, z, 1e-6 * self.chart.scales)
-        C = _fd(coords, y1[:nd].copy(), np.full(nd, 1e-6))
+        C, _ = self.chart.coords_jacobian(t0, y1, nd)  # autonomous: no time column
         return C @ J @ E
