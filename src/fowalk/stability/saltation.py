@@ -518,15 +518,24 @@ class SectionChart:
             return np.asarray(y, dtype=float)[idx].copy()
         return np.asarray(sec.coords(t, y), dtype=float)
 
+    def _state_coords(self) -> tuple[str, ...] | None:
+        """The coordinate names if every coordinate is a state entry (no projection)."""
+        sec = self.section
+        spec = sec if self._declared else getattr(sec, "spec", None)
+        if spec is None or getattr(spec, "project", None) is not None:
+            return None
+        return tuple(spec.coords)
+
     def coords_jacobian(self, t: float, y: np.ndarray, nd: int) -> tuple[np.ndarray, np.ndarray]:
         """``(C_y (dim, nd), C_t (dim,))``: derivatives of :meth:`coords` at ``(t, y)``;
-        exact for a declared section (state entries), central differences (step 1e-6; a
+        exact where the coordinates are state entries, central differences (step 1e-6; a
         smooth chart) otherwise."""
-        if self._declared:
-            C_y = np.zeros((len(self.section.coords), nd))
-            for k, c in enumerate(self.section.coords):
+        names = self._state_coords()
+        if names is not None:
+            C_y = np.zeros((len(names), nd))
+            for k, c in enumerate(names):
                 C_y[k, int(self.model.state[c])] = 1.0
-            return C_y, np.zeros(len(self.section.coords))
+            return C_y, np.zeros(len(names))
 
         def chart(v: np.ndarray) -> np.ndarray:
             yy = np.array(y, dtype=float)
