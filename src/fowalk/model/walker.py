@@ -347,3 +347,16 @@ __all__ = ["EVENT_TEXT", "GUARDS", "NAME", "PRESETS", "SECTIONS", "SWITCH_NAME",
            "Mode", "breaks", "decode", "encode", "flow", "guard_values", "max_events",
            "next_break", "phase_breaks", "start", "stored_energy", "switch_before",
            "switch_time", "zeno_period"]  # fmt: skip
+
+# ---------------------------------------------------------------------------------------
+# Return-map declarations: the forward position, the starts of orbit searches, the
+# settling of the start-up ramp, the leg mirror and the foot-placement freeze
+# (fowalk.model.walker_sections; read by fowalk.maps and fowalk.stability)
+# ---------------------------------------------------------------------------------------
+from fowalk.model.walker_sections import freeze as freeze  # noqa: E402
+from fowalk.model.walker_sections import mirror as mirror  # noqa: E402
+from fowalk.model.walker_sections import mirror_mode as mirror_mode  # noqa: E402
+from fowalk.model.walker_sections import settle_periods as settle_periods  # noqa: E402
+from fowalk.model.walker_sections import starts as starts  # noqa: E402
+
+POSITION = int(eq.S.X)
