@@ -13,7 +13,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from fowalk.model.interface import load_model
+from fowalk.model.registry import get_model
 from fowalk.stability.saltation import SaltationUndefined, saltation_matrix
 
 # A ball of height h and velocity v over a table at a sin(w t) (one mode, FLY); it hits
@@ -90,7 +90,7 @@ BALL = textwrap.dedent(
 def ball(tmp_path_factory):
     path = tmp_path_factory.mktemp("models") / "ball.py"
     path.write_text(BALL)
-    return load_model(path)
+    return get_model(path)  # registered: model_of(params) finds it
 
 
 def _closed_form(t, v_minus, p):
@@ -155,3 +155,118 @@ def test_grazing_is_a_named_error(ball):
     p = ball.params_cls(a=0.0).vector()
     with pytest.raises(SaltationUndefined, match="not a transversal crossing"):
         saltation_matrix(ball, 0, ("impact", -1), 0.5, np.array([0.0, 0.0]), p)
+
+
+# ---------------------------------------------------------------------------------------
+# the rimless wheel: closed-form fixed point and multiplier
+# ---------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def wheel():
+    from fowalk.models import rimless_wheel as rw
+    from fowalk.stability.orbits import find_orbit
+
+    p = get_model("rimless-wheel").preset()
+    # Newton to 1e-13 on the residual (|lambda| = 0.5: the fixed point is within 2e-13 of
+    # the reference map's own, whose error is ~1e-11)
+    o = find_orbit(p, "heel_strike", tol=1e-13, rtol=1e-12, engine="reference")
+    assert o.converged, o.message
+    return o, rw.closed_form(p)
+
+
+@pytest.mark.parametrize("method", ["saltation", "shooting"])
+def test_wheel_multiplier_is_cos2_2alpha(wheel, method):
+    from fowalk.stability import multipliers
+
+    orbit, cf = wheel
+    r = multipliers(orbit, method=method)
+    assert r.ok, r.message
+    # cos^2(2 alpha) (McGeer 1990): the variational DOP853 / CVODES sensitivities at rtol
+    # 1e-12 and the section's lift differentiated by central differences (rounding
+    # ~1e-16 / 1e-6 = 1e-10) give ~1e-10 (measured 4e-11 saltation, 7e-12 shooting);
+    # brief tolerance 1e-9
+    assert r.multipliers.shape == (1,)
+    assert abs(r.multipliers[0] - cf["multiplier"]) < 1e-9
+
+
+def test_wheel_shooting_orbit_is_omega_star(wheel):
+    from fowalk.stability.shooting import ShootingProblem, collocation_solve, solve
+
+    orbit, cf = wheel
+    prob = ShootingProblem(orbit)
+    # one segment, its heel strike closing the orbit: x_0 (2), h (1) against the event
+    # condition (1) and the periodicity of the dynamic state (2)
+    assert prob.RESIDUALS == ("dynamics_defect", "event_condition", "periodicity")
+    assert prob.n_unknowns == 3 and [s.event for s in prob.segments] == [("heel_strike", -1)]
+    sol = solve(prob)
+    assert sol.converged, sol.message
+    # omega* = cot(2 alpha) sqrt(4 (g/l) sin(alpha) sin(gamma)): CVODES at rtol 1e-12 over
+    # one step, the error amplified by 1 / (1 - lambda) = 2 (measured 1.5e-11); brief
+    # tolerance 1e-10
+    assert abs(sol.z[0] - cf["omega_star"]) < 1e-10
+    assert max(sol.residuals.values()) < 1e-12  # the rootfinder's abstol (10 rtol) and below
+    # Gauss-Legendre degree 4 on 0.01 s intervals: order 8, error ~(5 rad/s 0.01 s)^8 ~ 4e-11
+    # at worst (measured 3e-13)
+    col = collocation_solve(prob, dt=0.01)
+    assert col.converged and abs(col.z[0] - cf["omega_star"]) < 1e-10
+
+
+def test_wheel_residuals_each_respond(wheel):
+    from fowalk.stability.shooting import ShootingProblem
+
+    orbit, _ = wheel
+    prob = ShootingProblem(orbit)
+    W = prob.w_reference.copy()
+    W[-1] += 1e-6  # the step 1 us longer: the guard (rad) goes below zero by omega- * 1e-6
+    omega_minus = prob.reference.events[-1].y_before[1]
+    assert prob.event_condition(W)[0] == pytest.approx(-omega_minus * 1e-6, rel=1e-4)
+    assert np.max(np.abs(prob.periodicity(W))) > 1e-7
+    assert prob.dynamics_defect(W).size == 0  # no event inside the step
+    assert prob.clock_consistency(W).size == 0  # no clock: the period is free
+
+
+def test_wheel_method_agreement(wheel):
+    from fowalk.stability import method_agreement
+
+    orbit, _ = wheel
+    a = method_agreement(orbit, engine="reference")
+    assert a.succeeded == ("fd", "saltation", "shooting")
+    # fd step study (rtol 1e-11, error ~1e-9) against the two sensitivity methods
+    assert a.max_difference < 1e-8
+    # the shooting fixed point against Newton's (1.5e-11 measured, see above)
+    assert a.checks["shooting_vs_newton_fixed_point"] < 1e-10
+
+
+def test_wheel_without_feedback_is_a_status(wheel):
+    from fowalk.stability import Status, multipliers
+
+    orbit, _ = wheel
+    for method in ("saltation", "shooting"):
+        r = multipliers(orbit, method=method, feedback=False)
+        assert r.status is Status.NOT_AVAILABLE and "no feedback" in r.message
+
+
+def test_a_value_branch_has_no_casadi_form(tmp_path):
+    # the same ball with the restitution chosen by an `if` on the impact speed: the
+    # interface asks for where(); the CasADi binding names the function instead of failing
+    # inside CasADi, and the methods report it as a status
+    from fowalk.maps.section import Section
+    from fowalk.stability import Status, multipliers
+    from fowalk.stability.casadi_model import NoCasadiForm
+    from fowalk.stability.orbits import Orbit
+
+    src = BALL.replace(
+        "    vt = p[P.a] * p[P.w] * cos(p[P.w] * t)\n",
+        "    vt = p[P.a] * p[P.w] * cos(p[P.w] * t)\n    if y[State.V] < -10.0:\n"
+        "        return (0.0,)\n",
+    )
+    path = tmp_path / "branchy_ball.py"
+    path.write_text(src.replace('"vibrating-table-ball"', '"branchy-ball"'))
+    model = get_model(path)
+    params = model.params_cls(a=0.0)
+    with pytest.raises(NoCasadiForm, match="bounce.*where"):
+        saltation_matrix(model, 0, ("impact", -1), 0.5, np.array([0.0, -3.0]), params.vector())
+    orbit = Orbit(np.array([3.0]), Section.from_model(model, None, params), params, True, 0.0,
+                  0, math.nan, "a point on the section")  # fmt: skip
+    for method in ("saltation", "shooting"):
+        r = multipliers(orbit, method=method)
+        assert r.status is Status.NOT_AVAILABLE and "no CasADi form" in r.message, r.message

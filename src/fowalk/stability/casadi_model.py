@@ -36,6 +36,7 @@ from fowalk.model.backend import MATH_NAMES, _ops
 from fowalk.model.interface import Guard, Model, Transition
 
 __all__ = [
+    "NoCasadiForm",
     "casadi_event",
     "casadi_function",
     "casadi_mode",
@@ -60,6 +61,11 @@ def _is_model_code(f: Any) -> bool:
     )
 
 
+class NoCasadiForm(NotImplementedError):
+    """A model function has no CasADi form: it is not single-source code, or it branches
+    on a value (``if`` where the interface asks for ``where``)."""
+
+
 class _Rebinder:
     """Rebinds single-source functions to one backend's math, transitively and cached."""
 
@@ -71,7 +77,7 @@ class _Rebinder:
     def __call__(self, f: Callable) -> types.FunctionType:
         if f not in self.funcs:
             if not _is_model_code(f):
-                raise TypeError(
+                raise NoCasadiForm(
                     f"{getattr(f, '__qualname__', f)!r} is not a single-source model function "
                     "(a Python function whose module binds the math names of "
                     "fowalk.model.interface)"
@@ -101,11 +107,23 @@ def casadi_function(f: Callable) -> Callable:
 
     Raises
     ------
-    TypeError
+    NoCasadiForm
         ``f`` is not single-source model code (e.g. a numba dispatcher or a library
-        function): it has no CasADi form.
+        function), or, when the returned function is called, it branches on a value.
     """
-    return _rebinder("casadi")(f)
+    g = _rebinder("casadi")(f)
+
+    def symbolic(*args: Any) -> Any:
+        try:
+            return g(*args)
+        except RuntimeError as exc:  # CasADi: e.g. the truth value of a symbol
+            last = str(exc).strip().splitlines()[-1] if str(exc).strip() else repr(exc)
+            raise NoCasadiForm(
+                f"{getattr(f, '__qualname__', f)!r} of {getattr(f, '__module__', '?')} has no "
+                f"CasADi form ({last}); write value branches with where()"
+            ) from None
+
+    return symbolic
 
 
 def python_function(f: Callable) -> Callable:

@@ -439,11 +439,12 @@ def saltation_multipliers(
             E, Pi = section_maps(orbit.section, model_of(params))
             DP = Pi @ fac.monodromy @ E
     except (StrideFailed, SaltationUndefined, VariationalFailed, NotImplementedError,
-            TypeError, ValueError) as exc:  # fmt: skip
+            ValueError) as exc:  # fmt: skip
+        # NotImplementedError: a section the product does not cover, a model function
+        # without a CasADi form (NoCasadiForm), a model without feedback (NoFeedback)
         status = next((s for cls, s in _FAILURES.items() if isinstance(exc, cls)),
                       Status.NOT_AVAILABLE)  # fmt: skip
-        msg = str(exc) if not isinstance(exc, TypeError) else f"no CasADi form: {exc}"
-        return MultiplierResult.failure("saltation", status, msg, orbit.section, feedback,
+        return MultiplierResult.failure("saltation", status, str(exc), orbit.section, feedback,
                                         info=info)  # fmt: skip
     info = {
         **info,

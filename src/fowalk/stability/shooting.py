@@ -570,12 +570,11 @@ def shooting_multipliers(
         if not feedback:
             params, info = frozen_placement(orbit)
         prob = ShootingProblem(orbit, params, rtol=rtol)
-    except (NotImplementedError, TypeError, ValueError) as exc:
-        # a formulation the mode sequence or section does not fit, or a model function
-        # without a CasADi form (TypeError from the binding)
-        msg = str(exc) if not isinstance(exc, TypeError) else f"no CasADi form: {exc}"
-        return MultiplierResult.failure("shooting", Status.NOT_AVAILABLE, msg, orbit.section,
-                                        feedback, info=info)  # fmt: skip
+    except (NotImplementedError, ValueError) as exc:
+        # a formulation the mode sequence or section does not fit, a model function without
+        # a CasADi form (NoCasadiForm), a model without feedback (NoFeedback)
+        return MultiplierResult.failure("shooting", Status.NOT_AVAILABLE, str(exc),
+                                        orbit.section, feedback, info=info)  # fmt: skip
     except StrideFailed as exc:
         return MultiplierResult.failure("shooting", Status.STRIDE_FAILED, str(exc),
                                         orbit.section, feedback, info=info)  # fmt: skip
@@ -584,6 +583,10 @@ def shooting_multipliers(
             "inner_abstol": prob.inner_abstol(inner_abstol)}  # fmt: skip
     try:
         DP = prob.stride_jacobian(inner_abstol, z)
+    except NotImplementedError as exc:  # a field without a CasADi form (built lazily)
+        info["seconds"] = time.perf_counter() - tic
+        return MultiplierResult.failure("shooting", Status.NOT_AVAILABLE, str(exc),
+                                        orbit.section, feedback, info=info)  # fmt: skip
     except RuntimeError as exc:  # CasADi: the inner Newton did not converge
         msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else repr(exc)
         status = Status.ROOTFINDER_FAILED if "rootfinder" in msg else Status.INTEGRATION_FAILED
