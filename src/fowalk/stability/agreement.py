@@ -104,7 +104,8 @@ def method_agreement(
     orbit : Orbit
         A converged periodic gait.
     feedback : bool
-        Foot-placement feedback on, or frozen at the orbit's touchdown value.
+        The model's feedback on, or frozen at its values along the orbit (the walker: foot
+        placement at the orbit's touchdown value).
     engine : str
         Engine of the finite-difference strides (:data:`fowalk.sim.api.ENGINES`).
     fixed_point : bool

@@ -181,16 +181,17 @@ def section_maps(section: Section, model: Model | None = None) -> tuple[np.ndarr
     ----------
     section : Section
     model : Model, optional
-        The section's model (default: the model of the section's parameters; a section
-        without them is the walker's stroboscopic section).
+        The section's model (default: ``section.model``).
 
     Returns
     -------
     E : ndarray, shape (n_dyn, dim)
         ``dy/dz`` of :meth:`Section.to_state` at ``x = 0``.
     Pi : ndarray, shape (dim, n_dyn)
-        ``dz/dy`` of :meth:`Section.from_state` (a relative coordinate gets ``-1`` in the
-        ``x`` column).
+        ``dz/dy`` of :meth:`Section.from_state` (a coordinate relative to the model's
+        cyclic ``POSITION`` gets ``-1`` in its column). A section without an ``index``
+        table (state index and ``relative`` flag of each coordinate) gets both from its
+        chart (:func:`_chart_maps`).
     """
     if model is None:
         model = _section_model(section)
@@ -200,11 +201,15 @@ def section_maps(section: Section, model: Model | None = None) -> tuple[np.ndarr
     n = section.dim
     E = np.zeros((nd, n))
     Pi = np.zeros((n, nd))
+    pos = getattr(model.module, "POSITION", None)  # the cyclic forward position
     for k, (i, rel) in enumerate(zip(section.index, section.relative, strict=True)):
         E[i, k] = 1.0
         Pi[k, i] = 1.0
         if rel:
-            Pi[k, 0] = -1.0
+            if pos is None:
+                raise ValueError(f"{model.name}: section {section.name!r} has a coordinate "
+                                 "relative to a POSITION the model does not declare")  # fmt: skip
+            Pi[k, int(pos)] = -1.0
     return E, Pi
 
 
@@ -406,8 +411,10 @@ def saltation_multipliers(
     ----------
     orbit : Orbit
     feedback : bool
-        With foot-placement feedback (the orbit's own parameters) or with the placement
-        frozen at the orbit's touchdown value (:func:`fowalk.stability.orbits.frozen_placement`).
+        The model's own map (the walker: with foot-placement feedback), or with its
+        feedback frozen at its values along the orbit (the model's ``freeze`` declaration,
+        :func:`fowalk.stability.orbits.frozen_placement`; a model without one gives
+        :attr:`Status.NOT_AVAILABLE`).
     params : ModelParams, optional
         Use these parameters instead (e.g. frozen-placement parameters already computed);
         ``feedback`` is then only recorded.
@@ -735,11 +742,4 @@ def _chart_maps(section, nd: int) -> tuple[np.ndarray, np.ndarray]:
 def _section_model(section: Section) -> Model:
     """The model a section belongs to (its ``model``, or its parameters' model)."""
     m = getattr(section, "model", None)
-    if isinstance(m, Model):
-        return m
-    params = getattr(section, "params", None)
-    if params is None:  # fowalk.maps.section.Section: the walker's strobe section
-        from fowalk.model.params import WalkerParams
-
-        params = WalkerParams()
-    return model_of(params)
+    return m if isinstance(m, Model) else model_of(section.params)

@@ -550,7 +550,8 @@ def shooting_multipliers(
         On a strobe section, or on an event section of a model that does not read the
         clock along the orbit (:class:`fowalk.stability.shooting_events.EventShootingProblem`).
     feedback : bool
-        Foot-placement feedback on, or frozen at the orbit's value.
+        The model's feedback on, or frozen at its values along the orbit (as for
+        :func:`fowalk.stability.saltation.saltation_multipliers`).
     z : ndarray, shape (dim,), optional
         Where to differentiate (default ``orbit.z``; e.g. the shooting solution).
     rtol : float
