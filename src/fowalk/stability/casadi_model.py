@@ -5,9 +5,11 @@ The saltation product (:mod:`fowalk.stability.saltation`) and multiple shooting
 guards and its resets. A model module is written in the single-source style
 (:mod:`fowalk.model.interface`): its functions read their math from module-level names, so
 rebinding those names to CasADi's (``casadi.sin``, ``casadi.if_else`` for ``where``, ...)
-turns the same code into expression graphs. :func:`casadi_function` does that for any
-single-source function, following the functions it calls by bare name into their own
-modules (the walker's ``flow`` calls :func:`fowalk.model.equations.rhs`).
+turns the same code into expression graphs. :func:`casadi_function` takes a function of
+the model (its ``flow``, a Guard's ``fn``, a Transition's ``reset``) from
+:func:`fowalk.model.backend.build` of the function's own module, which follows the
+functions it imports by name into their modules (the walker's ``flow`` calls
+:func:`fowalk.model.equations.rhs`).
 
 Only the first :func:`n_dyn` entries of the state are differentiated: the *dynamic*
 entries, the ones the field, the guards and the resets read. The entries after them
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 import types
 from collections.abc import Callable
 from functools import cache
@@ -32,7 +35,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from fowalk.model.backend import MATH_NAMES, _ops
+from fowalk.model.backend import build
 from fowalk.model.interface import Guard, Model, Transition
 
 __all__ = [
@@ -48,58 +51,27 @@ __all__ = [
     "python_function",
 ]
 
-# Libraries whose functions are never single-source model code (their modules also bind
-# names such as ``sin``).
-_LIBRARIES = ("numpy", "casadi", "scipy", "math", "builtins", "numba")
-
-
-def _is_model_code(f: Any) -> bool:
-    return (
-        isinstance(f, types.FunctionType)
-        and (f.__module__ or "").split(".")[0] not in _LIBRARIES
-        and any(n in f.__globals__ for n in MATH_NAMES)
-    )
-
 
 class NoCasadiForm(NotImplementedError):
-    """A model function has no CasADi form: it is not single-source code, or it branches
-    on a value (``if`` where the interface asks for ``where``)."""
+    """A model function has no CasADi form: it is not a module-level function of a
+    single-source module, or it branches on a value (``if`` where the interface asks for
+    ``where``)."""
 
 
-class _Rebinder:
-    """Rebinds single-source functions to one backend's math, transitively and cached."""
-
-    def __init__(self, backend: str) -> None:
-        self.ops = _ops(backend)
-        self.globals: dict[int, dict] = {}
-        self.funcs: dict[Any, types.FunctionType] = {}
-
-    def __call__(self, f: Callable) -> types.FunctionType:
-        if f not in self.funcs:
-            if not _is_model_code(f):
-                raise NoCasadiForm(
-                    f"{getattr(f, '__qualname__', f)!r} is not a single-source model function "
-                    "(a Python function whose module binds the math names of "
-                    "fowalk.model.interface)"
-                )
-            src = f.__globals__
-            fresh = id(src) not in self.globals
-            if fresh:
-                self.globals[id(src)] = {**src, **self.ops}
-            glb = self.globals[id(src)]
-            g = types.FunctionType(f.__code__, glb, f.__name__, f.__defaults__, f.__closure__)
-            g.__doc__ = f.__doc__
-            self.funcs[f] = g
-            if fresh:  # the functions it may call by bare name (registered first: cycles)
-                for k, v in src.items():
-                    if k not in self.ops and _is_model_code(v):
-                        glb[k] = self(v)
-        return self.funcs[f]
-
-
-@cache
-def _rebinder(backend: str) -> _Rebinder:
-    return _Rebinder(backend)
+def _bound(f: Callable, backend: str) -> Callable:
+    """``f`` rebound by :func:`fowalk.model.backend.build` of its own module."""
+    name = getattr(f, "__name__", None)
+    mod = sys.modules.get(getattr(f, "__module__", None) or "")
+    if not isinstance(f, types.FunctionType) or mod is None or getattr(mod, name, None) is not f:
+        raise NoCasadiForm(
+            f"{getattr(f, '__qualname__', f)!r} is not a module-level function of a "
+            "single-source module; it cannot be rebound to CasADi"
+        )
+    try:
+        ns = build(backend, mod)
+    except Exception as exc:  # the binder's reason, whatever the module did wrong
+        raise NoCasadiForm(f"module {mod.__name__} does not bind to {backend}: {exc}") from None
+    return getattr(ns, name)
 
 
 def casadi_function(f: Callable) -> Callable:
@@ -111,7 +83,7 @@ def casadi_function(f: Callable) -> Callable:
         ``f`` is not single-source model code (e.g. a numba dispatcher or a library
         function), or, when the returned function is called, it branches on a value.
     """
-    g = _rebinder("casadi")(f)
+    g = _bound(f, "casadi")
 
     def symbolic(*args: Any) -> Any:
         try:
@@ -128,7 +100,7 @@ def casadi_function(f: Callable) -> Callable:
 
 def python_function(f: Callable) -> Callable:
     """``f`` with the ``math`` module's functions and a Python conditional (scalar floats)."""
-    return _rebinder("python")(f)
+    return _bound(f, "python")
 
 
 def n_dyn(model: Model) -> int:
