@@ -45,8 +45,6 @@ __all__ = [
     "casadi_mode",
     "casadi_variational",
     "event_of",
-    "mode_after",
-    "mode_before",
     "n_dyn",
     "python_function",
 ]
@@ -111,18 +109,6 @@ def n_dyn(model: Model) -> int:
 # ---------------------------------------------------------------------------------------
 # Event log
 # ---------------------------------------------------------------------------------------
-def mode_before(model: Model, e: Any) -> int:
-    """The mode an event left (``Event.mode_before``, else its decoded contacts)."""
-    m = getattr(e, "mode_before", None)
-    return int(m) if m is not None else model.encode(tuple(e.contacts_before))
-
-
-def mode_after(model: Model, e: Any) -> int:
-    """The mode an event entered (``Event.mode_after``, else its decoded contacts)."""
-    m = getattr(e, "mode_after", None)
-    return int(m) if m is not None else model.encode(tuple(e.contacts_after))
-
-
 def event_of(
     model: Model, mode: int, name: str, leg: int, variant: int = 0
 ) -> tuple[Guard, Transition]:

@@ -66,7 +66,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from fowalk.maps.returnmap import crossing_index, event_map, section_start
+from fowalk.maps.returnmap import (
+    crossing_index,
+    event_map,
+    final_mode,
+    mode_after,
+    mode_before,
+    section_start,
+)
 from fowalk.maps.section import EventSection, Section
 from fowalk.model.interface import EventSection as InterfaceEventSection
 from fowalk.model.interface import Model
@@ -78,8 +85,6 @@ from fowalk.stability.casadi_model import (
     casadi_mode,
     casadi_variational,
     event_of,
-    mode_after,
-    mode_before,
     n_dyn,
 )
 from fowalk.stability.orbits import Orbit, StrideFailed, frozen_placement
@@ -369,14 +374,15 @@ def monodromy(
     t0 = section.time(crossing_index(params))
     T = section.period
     y0 = section.to_state(z)
-    r = simulate_reference(params, y0, section.contacts, t0=t0, duration=T, rtol=sim_rtol,
-                           atol=sim_rtol, sample_dt=T)  # fmt: skip
-    if not r.ok or r.contacts_final != tuple(section.contacts):
+    mode0 = section_mode(model, section)
+    r = simulate_reference(params, y0, mode0, t0=t0, duration=T, rtol=sim_rtol, atol=sim_rtol,
+                           sample_dt=T)  # fmt: skip
+    if not r.ok or final_mode(model, r) != mode0:
         raise StrideFailed(
             f"the stride from z did not return to the section: {r.status.value} ({r.message}), "
-            f"final contacts {r.contacts_final}"
+            f"final mode {model.mode(final_mode(model, r)).name}"
         )
-    prod = _Product(model, p, t0, y0, model.encode(tuple(section.contacts)), rtol)
+    prod = _Product(model, p, t0, y0, mode0, rtol)
     for e in r.events:
         Xi, _ = prod.event(e)
         prod.jump(e, Xi)
@@ -513,10 +519,7 @@ class SectionChart:
             t, y, mode = sec.lift(np.asarray(z, dtype=float), self.params)
             return float(t), np.asarray(y, dtype=float), int(mode)
         t, y = section_start(z, self.params, sec)
-        mode = getattr(sec, "mode", None)
-        if not isinstance(mode, int | np.integer):
-            mode = self.model.encode(tuple(sec.contacts))
-        return float(t), np.asarray(y, dtype=float), int(mode)
+        return float(t), np.asarray(y, dtype=float), section_mode(self.model, sec)
 
     def coords(self, t: float, y: np.ndarray) -> np.ndarray:
         """Section coordinates of the state ``y`` at ``t``."""
@@ -737,6 +740,14 @@ def _chart_maps(section, nd: int) -> tuple[np.ndarray, np.ndarray]:
         return section.from_state(y)
 
     return E, _fd(proj, y0[:nd].copy(), np.ones(nd))
+
+
+def section_mode(model: Model, section) -> int:
+    """The mode on a section (its ``mode``, else its decoded ``contacts``)."""
+    mode = getattr(section, "mode", None)
+    if isinstance(mode, int | np.integer):
+        return int(mode)
+    return model.encode(tuple(int(c) for c in section.contacts))
 
 
 def _section_model(section: Section) -> Model:

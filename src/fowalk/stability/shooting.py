@@ -66,7 +66,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from fowalk.maps.returnmap import crossing_index
+from fowalk.maps.returnmap import crossing_index, final_mode, mode_after, mode_before
 from fowalk.model.interface import Model
 from fowalk.model.registry import model_of
 from fowalk.sim.reference import simulate_reference
@@ -75,14 +75,12 @@ from fowalk.stability.casadi_model import (
     event_of,
     flow_expr,
     guard_expr,
-    mode_after,
-    mode_before,
     n_dyn,
     reset_expr,
 )
 from fowalk.stability.orbits import Orbit, OrbitStatus, StrideFailed, frozen_placement
 from fowalk.stability.results import MultiplierResult, Status
-from fowalk.stability.saltation import is_event_section, section_maps
+from fowalk.stability.saltation import is_event_section, section_maps, section_mode
 
 __all__ = [
     "CollocationSolution",
@@ -195,16 +193,17 @@ class ShootingProblem:
         self.dim = self.section.dim
         self.T = self.section.period
         self.t0 = self.section.time(crossing_index(self.params))
+        mode0 = section_mode(self.model, self.section)
         r = simulate_reference(
-            self.params, self.section.to_state(orbit.z), self.section.contacts, t0=self.t0,
-            duration=self.T, rtol=1e-11, atol=1e-11, sample_dt=self.T,
+            self.params, self.section.to_state(orbit.z), mode0, t0=self.t0, duration=self.T,
+            rtol=1e-11, atol=1e-11, sample_dt=self.T,
         )  # fmt: skip
-        if not r.ok or r.contacts_final != tuple(self.section.contacts):
+        if not r.ok or final_mode(self.model, r) != mode0:
             raise StrideFailed(f"the reference stride did not return to the section: {r.message}")
         times = [self.t0] + [e.t for e in r.events] + [self.t0 + self.T]
         starts = [self.section.to_state(orbit.z)] + [e.y_after for e in r.events]
         fixed = _fixed_breaks(self.model, self.p)
-        segs, mode = [], self.model.encode(tuple(int(c) for c in self.section.contacts))
+        segs, mode = [], mode0
         for k in range(len(times) - 1):
             ev = r.events[k] if k < len(r.events) else None
             if ev is not None and mode_before(self.model, ev) != mode:
@@ -364,8 +363,8 @@ class ShootingProblem:
         """The reference stride again, sampled every ``sample_dt`` s (a SimResult)."""
         return simulate_reference(
             self.params, self.section.to_state(self.w_reference[: self.dim]),
-            self.section.contacts, t0=self.t0, duration=self.T, rtol=1e-11, atol=1e-11,
-            sample_dt=sample_dt,
+            section_mode(self.model, self.section), t0=self.t0, duration=self.T, rtol=1e-11,
+            atol=1e-11, sample_dt=sample_dt,
         )  # fmt: skip
 
     def section_z(self, W: np.ndarray) -> np.ndarray:

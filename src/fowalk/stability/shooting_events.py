@@ -39,12 +39,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from fowalk.maps.returnmap import mode_after, mode_before
 from fowalk.stability.casadi_model import (
     event_of,
     flow_expr,
     guard_expr,
-    mode_after,
-    mode_before,
     reset_expr,
 )
 from fowalk.stability.orbits import Orbit
