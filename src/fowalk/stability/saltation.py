@@ -196,7 +196,7 @@ def section_maps(section: Section, model: Model | None = None) -> tuple[np.ndarr
         ``dz/dy`` of :meth:`Section.from_state` (a coordinate relative to the model's
         cyclic ``POSITION`` gets ``-1`` in its column). A section without an ``index``
         table (state index and ``relative`` flag of each coordinate) gets both from its
-        chart (:func:`_chart_maps`).
+        chart (``_chart_maps``).
     """
     if model is None:
         model = _section_model(section)

@@ -201,7 +201,7 @@ class EventShootingProblem(ShootingProblem):
 
     def residual_expr(self, W):
         """All residuals stacked (``n_unknowns`` entries), event conditions scaled as in
-        :meth:`ShootingProblem.residual_expr`."""
+        :meth:`fowalk.stability.shooting.ShootingProblem.residual_expr`."""
         scale = self._event_scales()
         starts, t, h, ends = self._ends(W)
         n = self.n_seg
