@@ -339,9 +339,7 @@ _GV_LEG = np.array([g.leg for g in _ALL_GUARDS], np.int64)
 # ---------------------------------------------------------------------------------------
 # Declarations for the sensitivity methods (saltation product, multiple shooting)
 # ---------------------------------------------------------------------------------------
-#: The dynamic entries of the state (mass position and velocity, both legs' slots): the
-#: ledger quadratures W_*/IMP_* after them never feed back into the field, guards or resets.
-N_DYN = eq.N_PHYS
+# (N_DYN, the dynamic entries the methods differentiate, is declared with the state above)
 
 
 def fixed_breaks(t_a, t_b, y_a, p, mode):
