@@ -270,3 +270,36 @@ def test_a_value_branch_has_no_casadi_form(tmp_path):
     for method in ("saltation", "shooting"):
         r = multipliers(orbit, method=method)
         assert r.status is Status.NOT_AVAILABLE and "no CasADi form" in r.message, r.message
+
+
+@pytest.mark.parametrize("a", [0.0, 0.05])
+def test_ball_bounce_map(ball, a):
+    # the map from the upward speed z just after an impact to the next one: on a fixed floor
+    # (a = 0) it is z -> e z, derivative e (exactly); on the vibrating table the field is
+    # autonomous but the guard and the reset read the clock: saltation (with g_t and R_t)
+    # against finite differences of the same map
+    from fowalk.maps.section import Section
+    from fowalk.stability import Status, multipliers
+    from fowalk.stability.orbits import Orbit
+
+    params = ball.params_cls(a=a)
+    sec = Section.from_model(ball, None, params)
+    # a point on the section, not a fixed point: the methods differentiate the map there
+    orbit = Orbit(np.array([3.0]), sec, params, True, 0.0, 0, math.nan, "a point")
+    salt = multipliers(orbit, method="saltation")
+    shoot = multipliers(orbit, method="shooting")
+    assert salt.ok, salt.message
+    if a == 0.0:
+        # DOP853 / CVODES at 1e-12 and the lift differentiated by central differences at
+        # z = 3, step 1e-6 (rounding 3e-16 / 1e-6 ~ 3e-10; measured 1.1e-10 both): 1e-9
+        assert shoot.ok, shoot.message
+        for r in (salt, shoot):
+            assert abs(r.jacobian[0, 0] - params.e) < 1e-9
+    else:
+        # the period is not free when the guard reads the clock: a status, not a wrong answer
+        assert shoot.status is Status.NOT_AVAILABLE and "read the clock" in shoot.message
+        fd = multipliers(orbit, method="fd", engine="reference", rtol=1e-12)
+        assert fd.ok, fd.message
+        # fd step study at rtol 1e-12 (spread 2.6e-9, measured difference 3.2e-10): 1e-8
+        assert abs(salt.jacobian[0, 0] - fd.jacobian[0, 0]) < 1e-8
+        assert abs(salt.jacobian[0, 0] - params.e) > 0.5  # the table's motion matters

@@ -127,9 +127,10 @@ class EventShootingProblem(ShootingProblem):
         self.n_seg = len(segs)
         clock = _clock_reads(self)
         if clock:
+            more = f" and {len(clock) - 1} more functions of the orbit" if len(clock) > 1 else ""
             raise NotImplementedError(
-                f"{', '.join(clock)} read(s) the clock: the period of an event-section orbit "
-                "is then not free; use a strobe section"
+                f"{clock[0]}{more} read the clock: the period of an event-section orbit is "
+                "then not free; use a strobe section"
             )
         self.nominal_times = times
         xs = [np.asarray(s[: self.nd], dtype=float) for s in starts]
