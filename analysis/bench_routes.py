@@ -78,7 +78,7 @@ def bench_routes(name: str = "case2", rtol: float = 1e-9, *, repeats: int = 3) -
         xs = [ca.DM(x) for x in starts]
         tc = time.perf_counter()
         for seg in prob.segments:  # built (and, for erk_jit, compiled) before the timing
-            prob.integrator(seg.contacts)
+            prob.integrator(seg.mode)
         if route == "erk_jit":
             out["erk_jit_compile_s"] = time.perf_counter() - tc
         wall, ends = timed(
