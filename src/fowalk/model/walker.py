@@ -44,7 +44,7 @@ from fowalk.model.equations import (
     touchdown,
 )
 from fowalk.model.interface import Guard, Transition, floor, fmax, fmin, where
-from fowalk.model.params import MODELS, P, WalkerParams
+from fowalk.model.params import MODELS, P, WalkerParams, on_gait
 from fowalk.model.params import PRESETS as _PRESET_FACTORIES
 from fowalk.model.walker_sections import SECTIONS, start
 
@@ -334,6 +334,57 @@ def walking_start(params) -> tuple:
 _ALL_GUARDS = ordered_guards(GUARDS, Mode, VARIANTS)
 _GV_FIELD = np.array([_GV_OF[g.fn] for g in _ALL_GUARDS], np.int64)
 _GV_LEG = np.array([g.leg for g in _ALL_GUARDS], np.int64)
+
+
+# ---------------------------------------------------------------------------------------
+# Declarations for the sensitivity methods (saltation product, multiple shooting)
+# ---------------------------------------------------------------------------------------
+# (N_DYN, the dynamic entries the methods differentiate, is declared with the state above)
+
+
+def fixed_breaks(t_a, t_b, y_a, p, mode):
+    """The breakpoints in ``(t_a, t_b)`` (s) of a segment of ``mode`` that are fixed times
+    (both legs' clock-phase knots and the ramp ends), sorted; closer than 1e-9 s to a
+    segment end they are dropped (the piece would be empty).
+
+    The end of push-off is ``T_PO`` after heel-off, a time that moves with the state: a
+    segment in push-off for longer than ``T_PO`` raises ``NotImplementedError`` (multiple
+    shooting holds breakpoints fixed; toe-off comes first on every gait of the presets).
+    """
+    T = p[P.T]
+    for leg, c in enumerate((mode // 4, mode % 4)):
+        if c == TOE and t_b - t_a >= p[P.T_PO]:
+            raise NotImplementedError(
+                f"leg {'LR'[leg]} is in push-off for longer than T_PO; the foot-angle "
+                "breakpoint is not handled by the shooting formulation"
+            )
+    out = set()
+    for leg in (0, 1):
+        for b in phase_breaks(p):
+            # phase(t) = t/T + PHASE0 + 0.5 leg = b (mod 1)
+            base = (b - p[P.PHASE0] - 0.5 * leg) * T
+            n = math.ceil((t_a - base) / T)
+            tb = base + n * T
+            while tb < t_b:
+                out.add(tb)
+                tb += T
+    for tb in (p[P.V_HOLD], p[P.V_HOLD] + p[P.V_RAMP]):
+        out.add(float(tb))
+    return sorted(tb for tb in out if t_a + 1e-9 < tb < t_b - 1e-9)
+
+
+def guard_scale(name, p):
+    """Size of a guard's value (m for touchdown, N for the contact forces): the shooting
+    residuals divide the event conditions by it, so every block is dimensionless."""
+    return float(p[P.L0]) if name == "touchdown" else float(p[P.M] * p[P.G])
+
+
+def steady(params):
+    """The parameters of the steady gait: without the start-up schedule
+    (:func:`fowalk.model.params.on_gait`); the orbit solvers then start at small absolute
+    times, which keeps event residuals resolvable to 1e-13."""
+    return on_gait(params)
+
 
 __all__ = ["EVENT_TEXT", "GUARDS", "NAME", "PRESETS", "SECTIONS", "SWITCH_NAME", "TRANSITIONS",
            "Mode", "breaks", "decode", "encode", "flow", "guard_values", "max_events",
