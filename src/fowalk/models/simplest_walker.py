@@ -150,6 +150,23 @@ def swing_foot_ahead(t, y, p):
     return where(ahead > 0.0, where(above > 0.0, 1.0, 0.0), 0.0)
 
 
+#: Interval (``sqrt(l/g)``) at which a disarmed heel-strike guard is checked again.
+ARM_CHECK = 0.05
+
+
+def next_break(t, y, p, mode, breaks):
+    """The end of the integration segment: ``ARM_CHECK`` ahead while the heel-strike guard
+    is disarmed, none once it is armed.
+
+    The engines evaluate a guard's arming at the start of each integration segment, and
+    this arming depends on the state; so the segment ends every ``ARM_CHECK`` until the
+    swing foot is in the air in front. The guard is then watched from at most
+    ``ARM_CHECK`` after that moment, which on the published gaits comes 2.0 (long) and 0.95
+    (short) before the strike.
+    """
+    return where(swing_foot_ahead(t, y, p) > 0.5, math.inf, t + ARM_CHECK)
+
+
 def hip_height(t, y, p):
     """Height of the hip above the slope (``l``): zero when the walker lies on it."""
     return cos(y[State.THETA])
