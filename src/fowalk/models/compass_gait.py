@@ -8,8 +8,7 @@ passively down a slope of angle ``gamma``. Nominal values (Goswami et al.): ``m 
 ``m_H = 10`` kg, ``a = b = 0.5`` m, slope 3 degrees; Drake's ``examples/compass_gait`` uses
 the same masses and lengths with ``slope = 0.0525`` rad (3.008 degrees).
 
-State: Drake's convention
--------------------------
+**State: Drake's convention.**
 ``q = (stance, swing)``: leg angles from the vertical, positive when the hip is downhill of
 the leg's foot, so the walker walks towards ``+x`` and ``stance > 0`` means the hip is ahead
 of the stance foot. This is the convention of Drake's ``compass_gait.cc`` and of Tedrake's
@@ -18,8 +17,7 @@ against; Goswami's angles are the mirror image (``theta_Goswami = -theta_Drake``
 ordered ``(non-support, support)``), which flips the signs of the fixed point and leaves the
 multipliers as they are.
 
-Swing dynamics
---------------
+**Swing dynamics.**
 ``M(q) q'' + C(q, q') q' = tau_g(q)`` with
 
     ``M = [[(m_H + m) l^2 + m a^2, -m l b cos(st - sw)], [-m l b cos(st - sw), m b^2]]``,
@@ -28,8 +26,7 @@ Swing dynamics
 
 solved for ``q''`` by the explicit 2x2 inverse (:func:`flow`).
 
-Heel strike
------------
+**Heel strike.**
 The swing foot is ``l (sin(st - gamma) - sin(sw - gamma))`` ahead of the stance foot along
 the slope and ``l (cos(st - gamma) - cos(sw - gamma))`` above it, so it is on the slope where
 ``st + sw = 2 gamma`` (the legs symmetric about the slope normal) and where ``st = sw`` (the
@@ -39,8 +36,7 @@ st - sw, sw - st)`` to ignore the mid-swing zero, the guard is armed
 (:func:`swing_foot_ahead`) only while the swing foot is in the air in front of the stance
 foot.
 
-Impact (Goswami et al.)
------------------------
+**Impact (Goswami et al.).**
 Perfectly inelastic, instantaneous, the rear foot leaves the ground without impulse:
 angular momentum is conserved about the impact point (whole biped) and about the hip (the
 rear leg). With ``alpha`` half the inter-leg angle (``cos 2 alpha = cos(st - sw)``) and the

@@ -7,8 +7,7 @@ the limit ``m / M -> 0``, walking passively down a slope of angle ``gamma``. Eve
 nondimensional: lengths in ``l``, time in ``sqrt(l / g)``, so ``gamma`` is the only
 parameter.
 
-State and equations (the paper's variables)
--------------------------------------------
+**State and equations (the paper's variables).**
 ``theta`` is the stance leg's angle from the slope normal, ``phi`` the angle between the
 legs (the swing leg is at ``theta - phi`` from the normal). Just after heel strike
 ``theta > 0`` (the hip is behind the new stance foot), ``theta_dot < 0`` and ``phi = 2
@@ -18,22 +17,24 @@ as a pendulum hanging from the accelerating hip:
     ``theta'' = sin(theta - gamma)``
     ``phi''   = sin(theta - gamma) + sin(phi) (theta'^2 - cos(theta - gamma))``.
 
-Heel strike, and which zero of ``phi - 2 theta`` counts
-------------------------------------------------------
+**Heel strike, and which zero of phi - 2 theta counts.**
 The swing foot is on the slope where ``phi - 2 theta = 0`` (the legs symmetric about the
 normal) and where ``phi = 0`` (the legs together). Along a step ``phi - 2 theta`` starts at 0,
 grows, falls through zero at mid-swing, near ``theta ~ phi ~ 0`` while the swing foot passes
 the stance foot (the foot "scuffs" through the slope; the paper ignores this interference by
 assumption), and rises through zero again at the heel strike that ends the step. The guard
 :func:`heel_strike` is ``2 theta - phi``, positive just before the strike, so the strike is
-its positive-to-negative crossing; it is *armed* (:func:`swing_foot_ahead`) only once the
-swing foot is ahead of the stance foot along the slope, ``sin(theta - phi) - sin(theta) >
-0`` (``phi < 0``), which excludes both the start of the step (the guard is zero there) and
-the mid-swing crossing. With this rule a step of the long-period gait at ``gamma = 0.009``
-lasts 3.88 (a step ending at the scuffing zero would last about 1.8).
+its positive-to-negative crossing; it is *armed* (:func:`swing_foot_ahead`) only while the
+swing foot is in the air in front of the stance foot: ahead of it along the slope
+(``sin(theta - phi) - sin(theta) > 0``) and above the slope (``cos(theta) - cos(theta -
+phi) > 0``). That excludes the start of the step (the guard is zero there) and the scuffing:
+on the short-period gait the swing foot passes the stance foot while it dips below the slope
+and rises in front of it only later, so "ahead" alone is not enough. With this rule a step of
+the long-period gait at ``gamma = 0.009`` lasts 3.88 (a step ending at the scuffing zero
+would last about 1.8); :func:`next_break` makes the engines check a disarmed guard again
+every ``ARM_CHECK``.
 
-Impact
-------
+**Impact.**
 The new stance leg is the old swing leg; angular momentum is conserved about the new contact
 point (whole walker) and about the hip (old stance leg, massless here). With ``theta-`` the
 stance angle just before the strike:
@@ -48,8 +49,7 @@ reduced map on ``(theta, theta_dot)`` (section ``"heel_strike"``) carries the tw
 matter. The authors' MATLAB code writes the same map in ``theta_2 = pi - phi`` with a
 foot-mass term ``1 + beta sin^2(2 theta)`` (``beta = m / M = 0`` here).
 
-Gaits
------
+**Gaits.**
 At ``gamma = 0.009`` there are two period-one gaits: the stable long-period gait ``(theta*,
 theta_dot*) = (0.2003109005, -0.1998324730)``, step time 3.8824638, and the unstable
 short-period gait ``(0.1939373698, -0.2038669274)``, step time 3.0961059. Both scale as
