@@ -202,6 +202,20 @@ def test_simplest_walker_cube_root_scaling(gait, limit):
 
 
 @pytest.mark.slow
+def test_simplest_walker_long_gait_stable_up_to_0_015():
+    # Garcia et al. (abstract): the long-period gait "is stable when 0 < gamma < 0.015 rad".
+    # It loses stability by period doubling (a real multiplier through -1; ours at gamma
+    # = 0.0150884): stable at 0.0150 (multipliers -0.980, -0.304), unstable at 0.0152
+    # (about -1.02). The margins, 0.02 in modulus, are far above the 1e-6 accuracy.
+    for g, stable in ((0.0150, True), (0.0152, False)):
+        p = dataclasses.replace(SW, slope_rad=g)
+        lam = _mult(_orbit(p, "heel_strike", sw.gait_guess(p, "long")))
+        assert np.all(np.abs(lam.imag) <= 1e-9)  # the pair is real beyond gamma ~ 0.0139
+        assert bool(np.max(np.abs(lam)) < 1.0) is stable
+        assert np.min(lam.real) < -0.98
+
+
+@pytest.mark.slow
 def test_simplest_walker_walks_into_the_long_gait():
     # The armed heel-strike rule picks the published gait: from start() the walker
     # settles on the long-period gait, one step every 3.88 (a step ending at the
