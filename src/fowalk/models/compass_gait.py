@@ -125,6 +125,7 @@ class Mode(enum.IntEnum):
 
 
 N_ERR = 4  # FOOT_S is constant between heel strikes
+POSITION = int(State.FOOT_S)  # the forward position (m)
 
 
 def flow(t, y, p, mode):

@@ -76,6 +76,7 @@ class Mode(enum.IntEnum):
 
 
 N_ERR = 2  # FOOT_S is constant between impacts
+POSITION = int(State.FOOT_S)  # the forward position (m)
 
 
 def half_angle(p):

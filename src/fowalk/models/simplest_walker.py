@@ -118,6 +118,8 @@ class Mode(enum.IntEnum):
 
 
 N_ERR = 4  # FOOT_S is constant between heel strikes
+# The forward position (leg lengths): the speeds of orbits come out in ``sqrt(g l)``.
+POSITION = int(State.FOOT_S)
 
 
 def flow(t, y, p, mode):
