@@ -35,16 +35,17 @@ from fowalk.stability.orbits import find_orbit
 ENGINE = "reference"  # the scipy engine: no compile step, and these models are small
 
 
-def _orbit(params, section, z0=None):
-    o = find_orbit(params, section=section, z0=z0, engine=ENGINE)
+def _orbit(params, section, z0=None, **kw):
+    o = find_orbit(params, section=section, z0=z0, engine=ENGINE, **kw)
     assert o.converged, o.message
     return o
 
 
-def _mult(orbit, method="fd"):
-    r = multipliers(orbit, method=method, engine=ENGINE) if method == "fd" else (
-        multipliers(orbit, method=method))  # fmt: skip
-    assert r.status.ok, r.message
+def _mult(orbit, method="fd", **kw):
+    if method == "fd":
+        kw.setdefault("engine", ENGINE)
+    r = multipliers(orbit, method=method, **kw)
+    assert r.ok, r.message
     return np.asarray(r.multipliers)
 
 
@@ -68,16 +69,17 @@ RIMLESS = [
 def test_rimless_wheel_closed_form(params):
     cf = rw.closed_form(params)
     assert cf["omega_star"] > cf["omega_1"]  # the rolling fixed point exists
-    o = _orbit(params, "heel_strike", z0=[1.2 * cf["omega_star"]])
+    # Newton to 1e-13 on the residual, strides at rtol 1e-12: with |lambda| <= 0.7 the
+    # fixed point is within 1e-13 / (1 - 0.7) of the map's own, whose error is ~1e-11
+    o = _orbit(params, "heel_strike", z0=[1.2 * cf["omega_star"]], tol=1e-13, rtol=1e-12)
     # the fixed point omega* = cot(2 alpha) sqrt(4 (g/l) sin(alpha) sin(gamma)): 1e-10
-    # (Newton tolerance 1e-10, integration error ~1e-11)
     assert abs(o.z[0] - cf["omega_star"]) <= 1e-10
     # the multiplier cos^2(2 alpha): 1e-10 from the saltation product (exact Jacobians,
     # integration error only); 1e-7 from central differences (truncation and round-off
     # of the step study)
     (lam,) = _mult(o, "saltation")
     assert abs(lam - cf["multiplier"]) <= 1e-10
-    (lam_fd,) = _mult(o, "fd")
+    (lam_fd,) = _mult(o, "fd", rtol=1e-12)
     assert abs(lam_fd - cf["multiplier"]) <= 1e-7
 
 
@@ -110,7 +112,6 @@ def short_gait():
     return _orbit(SW, "heel_strike", sw.gait_guess(SW, "short"))
 
 
-@pytest.mark.slow
 def test_simplest_walker_long_gait(long_gait):
     z = long_gait.z
     # the authors' fixed point is given to 1e-10 (their comment); ours differs by ~5e-11:
@@ -129,9 +130,15 @@ def test_simplest_walker_long_gait(long_gait):
     assert abs(pair.real - LONG_EIG_PAPER.real) <= 2e-3
     assert abs(pair.imag - LONG_EIG_PAPER.imag) <= 2e-3
     assert np.all(np.abs(lam) < 1.0)  # stable
+    # the saltation product (exact Jacobians of flow, guard and reset, CasADi) against the
+    # same exact Jacobian computed independently: 1e-8 (integration tolerances 1e-11)
+    pair_s, _ = _pair(_mult(long_gait, "saltation"))
+    assert abs(pair_s - LONG_EIG) <= 1e-8
+    # mean speed: the step length 2 sin(theta*) over the step time (sqrt(g l)); 1e-9
+    speed = 2 * math.sin(LONG_GARCIA[0]) / 3.8824637529
+    assert abs(long_gait.speed_mps - speed) <= 1e-9
 
 
-@pytest.mark.slow
 def test_simplest_walker_short_gait(short_gait):
     z = short_gait.z
     # fixed points to 1e-9, as for the long gait (ours differs from the authors' by 2e-10)
@@ -146,9 +153,11 @@ def test_simplest_walker_short_gait(short_gait):
     # paper's digits carry the same ~1e-3 relative error as its long-gait pair)
     np.testing.assert_allclose(lam, SHORT_EIG_PAPER, rtol=2e-3)
     assert lam[0] > 1.0  # unstable
+    # the saltation product against the independent exact Jacobian: 1e-8 relative
+    lam_s = np.sort(_mult(short_gait, "saltation").real)[::-1]
+    np.testing.assert_allclose(lam_s, SHORT_EIG, rtol=1e-8)
 
 
-@pytest.mark.slow
 def test_simplest_walker_full_state_has_two_structural_zeros(long_gait):
     # Trap: every post-impact state has phi = 2 theta and phi_dot = (1 - cos 2 theta)
     # theta_dot, so the 4x4 map has two zero multipliers; the other two are the reduced
@@ -163,7 +172,6 @@ def test_simplest_walker_full_state_has_two_structural_zeros(long_gait):
     assert rest.size == 2 and np.all(np.abs(rest) <= 1e-6)
 
 
-@pytest.mark.slow
 def test_simplest_walker_two_step_map_squares(long_gait):
     # Trap: a stride (two steps) map has the squares of the step map's multipliers, and
     # twice its return time.
@@ -178,7 +186,6 @@ def test_simplest_walker_two_step_map_squares(long_gait):
     assert abs(pair - expected) <= 2e-6  # twice the step map's tolerance
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(
     ("gait", "limit"),
     [("long", 0.9710), ("short", 0.9440)],
@@ -201,7 +208,6 @@ def test_simplest_walker_cube_root_scaling(gait, limit):
     assert abs(c - limit) <= 2e-4
 
 
-@pytest.mark.slow
 def test_simplest_walker_long_gait_stable_up_to_0_015():
     # Garcia et al. (abstract): the long-period gait "is stable when 0 < gamma < 0.015 rad".
     # It loses stability by period doubling (a real multiplier through -1; ours at gamma
@@ -215,7 +221,6 @@ def test_simplest_walker_long_gait_stable_up_to_0_015():
         assert np.min(lam.real) < -0.98
 
 
-@pytest.mark.slow
 def test_simplest_walker_walks_into_the_long_gait():
     # The armed heel-strike rule picks the published gait: from start() the walker
     # settles on the long-period gait, one step every 3.88 (a step ending at the
@@ -260,7 +265,6 @@ def compass_full():
     return _orbit(CG, "heel_strike_full", CG_3DEG)
 
 
-@pytest.mark.slow
 def test_compass_gait_3deg(compass_full):
     o = compass_full
     # against the independent implementation: 1e-8 (both converged to ~1e-12)
@@ -274,6 +278,12 @@ def test_compass_gait_3deg(compass_full):
     assert abs(rest[1] - CG_EIG[1]) <= 1e-5
     # trap: post-impact states satisfy stance + swing = 2 gamma, a structural zero
     assert rest[0] <= 1e-6
+    # the saltation product agrees with the finite differences: 1e-7 (their step study)
+    lam_s = _mult(o, "saltation")
+    np.testing.assert_allclose(np.sort_complex(lam_s), np.sort_complex(lam), atol=1e-7)
+    # mean speed: the step length 2 l sin(alpha) along the slope over the step time; 1e-6
+    alpha = (CG_3DEG[1] - CG_3DEG[0]) / 2
+    assert abs(o.speed_mps - 2 * math.sin(alpha) / CG_PERIOD) <= 1e-6
     # the reduced section drops SWING: the same orbit and the three nonzero multipliers
     red = _orbit(CG, "heel_strike", [o.z[0], o.z[2], o.z[3]])
     assert np.max(np.abs(red.z - [o.z[0], o.z[2], o.z[3]])) <= 1e-9
@@ -282,7 +292,6 @@ def test_compass_gait_3deg(compass_full):
     np.testing.assert_allclose(np.sort(np.abs(lam_r)), np.sort(np.abs(lam))[1:], atol=1e-6)
 
 
-@pytest.mark.slow
 def test_compass_gait_matches_goswami_printed_gait():
     # Goswami's fixed point as printed, g = 9.8 and mirrored signs: 4 digits, so half a
     # unit of the last digit, 5e-5
@@ -293,7 +302,6 @@ def test_compass_gait_matches_goswami_printed_gait():
     np.testing.assert_allclose(-o.z, CG_GOSWAMI_98, atol=5e-5)
 
 
-@pytest.mark.slow
 def test_compass_gait_two_step_map_squares(compass_full):
     z = compass_full.z
     stride = _orbit(CG, "stride", [z[0], z[2], z[3]])
