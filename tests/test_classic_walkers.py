@@ -6,8 +6,8 @@ References, with where each comes from:
 * rimless wheel: the closed forms of Tedrake's *Underactuated Robotics* notes (McGeer 1990;
   Coleman et al. 1997), :func:`fowalk.models.rimless_wheel.closed_form`;
 * simplest walker (Garcia, Chatterjee, Ruina & Coleman 1998): the fixed points printed in the
-  authors' MATLAB code ("to 1e-10") and in Bhounsule's Ruina-lab code; the paper's Table 1
-  eigenvalues as printed (3 decimals); our values of the eigenvalues from the variational
+  authors' MATLAB code ("to 1e-10") and in Bhounsule's Ruina-lab code; the published
+  eigenvalues to their 3 decimals; our values of the eigenvalues from the variational
   equations with the saltation matrix (an exact Jacobian, independent of the toolkit);
 * compass gait (Goswami, Thuilot & Espiau 1998): the 3-degree fixed point as printed (4
   digits, g = 9.8, Goswami's mirror sign convention) in TheCoolKidsTable/CompassGait's
@@ -96,7 +96,7 @@ SHORT_BHOUNSULE = (0.193937369810188, -0.203866927442012)
 # Our eigenvalues (variational equations + saltation matrix, DOP853 at rtol 1e-13).
 LONG_EIG = complex(-0.1900998411, 0.5575987767)
 SHORT_EIG = (4.0038643589, 0.4595895898)
-# The paper's Table 1 as printed (the authors' code comment prints the long pair as
+# The published values to 3 decimals (the authors' code comment prints the long pair as
 # -0.19120868949940 +/- 0.55633363687106i; both differ from ours by ~1e-3).
 LONG_EIG_PAPER = complex(-0.191, 0.556)
 SHORT_EIG_PAPER = (4.000, 0.459)
