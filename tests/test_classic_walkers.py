@@ -239,6 +239,22 @@ def test_simplest_walker_walks_into_the_long_gait():
     assert abs((hs[-1].y_after - hs[-1].y_before)[sw.State.FOOT_S] - m["step_length"]) <= 1e-12
 
 
+@pytest.mark.slow  # the first run compiles the models' kernels (about a minute each)
+@pytest.mark.parametrize(
+    ("params", "duration"), [(SW, 60.0), (cg.Params(), 10.0)], ids=["simplest", "compass"]
+)
+def test_compiled_engine_takes_the_reference_steps(params, duration):
+    # Both engines integrate the same DOP853 steps and locate the same crossings (with the
+    # arming checks at the same breakpoints): event times agree to rounding, 1e-10 over
+    # ~15 steps (measured 1e-13).
+    runs = [simulate(params, engine=e, duration=duration) for e in ("fast", "reference")]
+    assert all(r.status is Outcome.OK for r in runs), [r.message for r in runs]
+    tf, tr = (r.event_times("heel_strike") for r in runs)
+    assert len(tf) == len(tr) >= 12
+    assert np.max(np.abs(tf - tr)) <= 1e-10
+    assert np.max(np.abs(runs[0].y_final - runs[1].y_final)) <= 1e-10
+
+
 def test_simplest_walker_falls_backwards_when_too_slow():
     # Too slow to vault over the stance foot: the hip falls back onto the slope; a fall
     # is an outcome of the run, not an error.
