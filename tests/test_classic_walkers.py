@@ -239,22 +239,6 @@ def test_simplest_walker_walks_into_the_long_gait():
     assert abs((hs[-1].y_after - hs[-1].y_before)[sw.State.FOOT_S] - m["step_length"]) <= 1e-12
 
 
-@pytest.mark.slow  # the first run compiles the models' kernels (about a minute each)
-@pytest.mark.parametrize(
-    ("params", "duration"), [(SW, 60.0), (cg.Params(), 10.0)], ids=["simplest", "compass"]
-)
-def test_compiled_engine_takes_the_reference_steps(params, duration):
-    # Both engines integrate the same DOP853 steps and locate the same crossings (with the
-    # arming checks at the same breakpoints): event times agree to rounding, 1e-10 over
-    # ~15 steps (measured 1e-13).
-    runs = [simulate(params, engine=e, duration=duration) for e in ("fast", "reference")]
-    assert all(r.status is Outcome.OK for r in runs), [r.message for r in runs]
-    tf, tr = (r.event_times("heel_strike") for r in runs)
-    assert len(tf) == len(tr) >= 12
-    assert np.max(np.abs(tf - tr)) <= 1e-10
-    assert np.max(np.abs(runs[0].y_final - runs[1].y_final)) <= 1e-10
-
-
 def test_simplest_walker_falls_backwards_when_too_slow():
     # Too slow to vault over the stance foot: the hip falls back onto the slope; a fall
     # is an outcome of the run, not an error.
@@ -371,3 +355,53 @@ def test_compass_gait_falls_when_too_slow():
     _, y0, m0 = cg.lift([CG_3DEG[0], 0.5, CG_3DEG[3]], CG)
     r = simulate(CG, y0, m0, engine=ENGINE, duration=5.0)
     assert r.status is Outcome.FELL
+
+
+# ---------------------------------------------------------------------------------------
+# Simplest walker and compass gait: independent solvers, methods and engines
+# ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("params", "section", "z0"),
+    [
+        (SW, "heel_strike", LONG_GARCIA),
+        (SW, "heel_strike", SHORT_GARCIA),
+        (CG, "heel_strike", (CG_3DEG[0], CG_3DEG[2], CG_3DEG[3])),
+    ],
+    ids=["simplest-long", "simplest-short", "compass"],
+)
+def test_orbit_solvers_and_multiplier_methods_agree(params, section, z0):
+    from fowalk.stability.shooting import ShootingProblem, collocation_solve, solve
+
+    # Three orbit solvers on independent integrators: Newton on the reference engine
+    # (DOP853, rtol 1e-11), CasADi multiple shooting (CVODES) and Gauss-Legendre
+    # collocation. They agree to 1e-9 (measured 5e-11: the engines' tolerances).
+    o = _orbit(params, section, z0)
+    prob = ShootingProblem(o)
+    shot = solve(prob)
+    assert shot.converged, shot.message
+    assert np.max(np.abs(shot.z - o.z)) <= 1e-9
+    col = collocation_solve(prob, dt=0.01 if params is CG else 0.05)
+    assert col.converged, col.message
+    assert np.max(np.abs(col.z - o.z)) <= 1e-9
+    # three multiplier methods: finite differences, the saltation product and the shooting
+    # sensitivities agree to 1e-6 (the finite differences' step study; the other two agree
+    # with each other to 1e-8)
+    lam = {m: np.sort_complex(_mult(o, m)) for m in ("fd", "saltation", "shooting")}
+    np.testing.assert_allclose(lam["fd"], lam["saltation"], atol=1e-6)
+    np.testing.assert_allclose(lam["shooting"], lam["saltation"], atol=1e-8)
+
+
+@pytest.mark.slow  # the first run compiles the models' kernels (about a minute each)
+@pytest.mark.parametrize(
+    ("params", "duration"), [(SW, 60.0), (cg.Params(), 10.0)], ids=["simplest", "compass"]
+)
+def test_compiled_engine_takes_the_reference_steps(params, duration):
+    # Both engines integrate the same DOP853 steps and locate the same crossings (with the
+    # arming checks at the same breakpoints): event times agree to rounding, 1e-10 over
+    # ~15 steps (measured 1e-13).
+    runs = [simulate(params, engine=e, duration=duration) for e in ("fast", "reference")]
+    assert all(r.status is Outcome.OK for r in runs), [r.message for r in runs]
+    tf, tr = (r.event_times("heel_strike") for r in runs)
+    assert len(tf) == len(tr) >= 12
+    assert np.max(np.abs(tf - tr)) <= 1e-10
+    assert np.max(np.abs(runs[0].y_final - runs[1].y_final)) <= 1e-10
