@@ -1,9 +1,14 @@
 """Command-line interface: ``fowalk report | simulate | plot | orbit | floquet | basin |
-switch-off | compare | params | bench``.
+switch-off | compare | params | models | bench``.
+
+The commands that take parameters select the model with ``--preset NAME`` (a preset of
+any built-in model) or ``--model NAME|path/to/model.py`` (a built-in, installed or file
+model; ``--preset`` then chooses among its presets).
 
 Bad input (an unknown parameter, a value out of range, NaN or an infinity, a missing or
-corrupt file) prints one line ``error: ...`` naming the field or option, the value and the
-valid range, and exits with code 2; no traceback.
+corrupt file, a model file that is missing, fails to import or breaks the model interface,
+a walker-only command given another model) prints one line ``error: ...`` naming the
+field or option, the value and the valid range, and exits with code 2; no traceback.
 """
 
 from __future__ import annotations
@@ -21,7 +26,9 @@ _DESCRIPTION = """\
 Stability analysis of reduced-order walking models: simulate the forced-oscillation walker
 (with ankles and feet, its point-foot baseline, the bipedal SLIP), find its periodic gaits
 and their Floquet multipliers with and without foot-placement feedback, map basins of
-attraction, and compare the gaits with human walking data."""
+attraction, and compare the gaits with human walking data. The classic passive walkers are
+built in, and any model written on the model interface runs too (--model FILE.py; see
+`fowalk models` and docs/models.md)."""
 
 _EPILOG = """\
 Start with `fowalk report` (every answer in one run) or `fowalk COMMAND --help`.
@@ -50,6 +57,7 @@ def build_parser() -> Parser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``fowalk`` console script; returns the exit code."""
+    from fowalk.model.interface import ModelError
     from fowalk.model.params import ParameterError
 
     try:
@@ -57,7 +65,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         configure_logging(quiet=args.quiet, verbose=args.verbose)
         _validate_options(args)
         return args.func(args)
-    except (ParameterError, UsageError) as exc:
+    except (ParameterError, ModelError, UsageError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

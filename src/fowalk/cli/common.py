@@ -23,12 +23,16 @@ from fowalk.model.params import Range
 __all__ = [
     "Option",
     "Parser",
+    "Selection",
+    "UnsupportedModel",
     "UsageError",
     "add_param_args",
     "configure_logging",
     "fmt",
     "options_of",
     "params_from_args",
+    "require_walker",
+    "select_model",
     "validate_options",
 ]
 
@@ -136,23 +140,114 @@ DURATION = Option("--duration", Range(0.0, 1e5, "s", **_POS), "simulated time")
 RTOL = Option("--rtol", Range(0.0, 1e-2, open_lo=True, open_hi=True), "integrator tolerance")
 
 
-def params_from_args(args: argparse.Namespace):
-    """The preset of ``--preset`` with the ``--params`` file and ``--set`` overrides."""
-    from fowalk.model.params import load_overrides, parse_set, preset, with_overrides
+#: The preset of a command given neither ``--preset`` nor ``--model``.
+DEFAULT_PRESET = "case2"
 
-    p = preset(args.preset)
+
+class UnsupportedModel(UsageError):
+    """A command that needs one kind of model was given another (exit code 2)."""
+
+
+@dataclass(frozen=True)
+class Selection:
+    """The model and parameters a command runs: ``--model``, ``--preset``, ``--params``
+    and ``--set`` resolved.
+
+    Attributes
+    ----------
+    model : fowalk.model.interface.Model
+        The selected model.
+    preset : str
+        The preset the parameters start from.
+    params : parameter dataclass
+        The preset with the ``--params`` file and the ``--set`` overrides applied (validated
+        against the model's field metadata).
+    """
+
+    model: Any
+    preset: str
+    params: Any
+
+    @property
+    def is_walker(self) -> bool:
+        """Whether the model is the forced-oscillation walker family."""
+        from fowalk.model.params import WalkerParams
+
+        return isinstance(self.params, WalkerParams)
+
+
+def select_model(args: argparse.Namespace) -> Selection:
+    """Resolve ``--model``, ``--preset``, ``--params`` and ``--set`` of ``args``.
+
+    Without ``--model``, ``--preset`` (default :data:`DEFAULT_PRESET`) is looked up among
+    the presets of every built-in model (:func:`fowalk.model.registry.preset`). With
+    ``--model NAME`` (built-in or installed, entry-point group ``fowalk.models``) or ``--model
+    path/to/model.py``, ``--preset`` chooses among that model's presets (default its first).
+    The result is stored on ``args`` (a second call returns it), and ``args.preset`` is set
+    to the resolved preset name, which the commands use as a label.
+
+    Raises
+    ------
+    fowalk.model.interface.ModelError
+        The model file does not exist, fails to import or lacks a name the interface needs.
+    fowalk.model.params.ParameterError
+        An unknown preset or parameter, or a value out of its range.
+    """
+    cached = getattr(args, "_selection", None)
+    if cached is not None:
+        return cached
+    from fowalk.model import registry
+    from fowalk.model.params import load_overrides, parse_set, with_overrides
+
+    name = args.preset
+    if getattr(args, "model", None):
+        model = registry.get_model(args.model)
+        name = name or next(iter(model.presets))
+        p = model.preset(name)
+    else:
+        name = name or DEFAULT_PRESET
+        p = registry.preset(name)
+        model = registry.model_of(p)
     if args.params:
         p = with_overrides(p, load_overrides(args.params))
     if args.set:
         p = with_overrides(p, parse_set(args.set))
-    return p
+    sel = Selection(model=model, preset=name, params=p)
+    args._selection = sel
+    args.preset = name
+    return sel
+
+
+def params_from_args(args: argparse.Namespace):
+    """The parameters of :func:`select_model`: the preset with the ``--params`` file and
+    ``--set`` overrides."""
+    return select_model(args).params
+
+
+def require_walker(sel: Selection, command: str, why: str) -> None:
+    """Refuse a model other than the walker family for ``command`` (:class:`UnsupportedModel`,
+    exit code 2); ``why`` says what the command needs that only the walker has."""
+    if not sel.is_walker:
+        from fowalk.model.params import PRESETS
+
+        raise UnsupportedModel(
+            f"fowalk {command} is for the walker model only ({why}); model "
+            f"{sel.model.name!r} (preset {sel.preset!r}) is not; valid presets: "
+            f"{', '.join(PRESETS)}"
+        )
 
 
 def add_param_args(sp: argparse.ArgumentParser) -> None:
-    """Add ``--preset``, ``--params`` and ``--set`` to a command's parser."""
-    from fowalk.model.params import PRESETS
-
-    sp.add_argument("--preset", default="case2", choices=list(PRESETS), help="parameter preset")
+    """Add ``--model``, ``--preset``, ``--params`` and ``--set`` to a command's parser."""
+    sp.add_argument(
+        "--model", default=None, metavar="NAME|FILE.py",
+        help="the model: a built-in or installed model name (see fowalk models) or a "
+        "model module's .py file (docs/models.md); default: the model of --preset",
+    )  # fmt: skip
+    sp.add_argument(
+        "--preset", default=None, metavar="NAME",
+        help=f"parameter preset (default {DEFAULT_PRESET}; with --model: that model's first)",
+    )  # fmt: skip
     sp.add_argument("--params", metavar="FILE", help="TOML or JSON file of overrides")
     sp.add_argument(
         "--set", action="append", metavar="KEY=VALUE", help="override one parameter (repeatable)"

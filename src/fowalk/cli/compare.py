@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from fowalk.cli.common import DURATION, emit
+from fowalk.cli.common import DURATION, UnsupportedModel, emit
 from fowalk.human.compare import (
     CURVES,
     TIMING_KEYS,
@@ -12,7 +12,7 @@ from fowalk.human.compare import (
     simulate_case,
     timing_table,
 )
-from fowalk.model.params import PRESETS
+from fowalk.model.params import PRESETS, ParameterError
 from fowalk.sim.api import ENGINES
 from fowalk.util import progress
 from fowalk.viz.figures import figure_human
@@ -30,9 +30,37 @@ _TABLE_MORE = [
 ]  # fmt: skip
 
 
+#: The presets compare takes: the walker's with feet or point feet (bslip has no clock to
+#: phase its gait cycle against the human data's).
+COMPARABLE = tuple(n for n in PRESETS if n != "bslip")
+
+
+def _check_presets(names: list[str]) -> None:
+    """Refuse a preset that is not a walker gait with a named error (exit code 2)."""
+    from fowalk.model import registry
+    from fowalk.model.interface import ModelError
+
+    why = "it compares walker gait cycles with human walking data"
+    for name in names:
+        if name in COMPARABLE:
+            continue
+        try:
+            model = registry.model_of(registry.preset(name)).name
+        except (ParameterError, ModelError):
+            model = None
+        if model is None or name in PRESETS:  # unknown, or bslip (no clock to phase by)
+            raise ParameterError(f"--presets {name!r} is not valid; choose from: "
+                                 f"{', '.join(COMPARABLE)}")  # fmt: skip
+        raise UnsupportedModel(
+            f"fowalk compare is for the walker model only ({why}); preset {name!r} (model "
+            f"{model!r}) is not comparable; valid presets: {', '.join(COMPARABLE)}"
+        )
+
+
 def cmd_compare(args) -> int:
     """``fowalk compare``: simulate presets, compare with human data, print the tables."""
 
+    _check_presets(args.presets)
     comps, runs = [], []
     for name in progress(args.presets, desc="compare", unit="preset",
                          enabled=False if args.json else None):  # fmt: skip
@@ -80,8 +108,8 @@ def add_parsers(sub) -> None:
         "--presets",
         nargs="+",
         default=["case1", "case2", "case3", "point-foot"],
-        choices=[n for n in PRESETS if n != "bslip"],
-        help="presets to compare",
+        metavar="PRESET",
+        help=f"walker presets to compare (from {', '.join(COMPARABLE)})",
     )
     sp.add_argument(
         "--start",

@@ -1,4 +1,4 @@
-"""``fowalk simulate``, ``fowalk plot`` and ``fowalk params``."""
+"""``fowalk simulate``, ``fowalk plot``, ``fowalk params`` and ``fowalk models``."""
 
 from __future__ import annotations
 
@@ -8,16 +8,31 @@ from pathlib import Path
 from fowalk.cli.common import (
     DURATION,
     RTOL,
+    Selection,
+    UnsupportedModel,
     UsageError,
     add_param_args,
+    emit,
     fmt,
-    params_from_args,
+    select_model,
 )
 from fowalk.sim.api import ENGINES
 from fowalk.util import dumps, progress_enabled
 
 
-def _run(p, args: argparse.Namespace):
+def _run(sel: Selection, args: argparse.Namespace):
+    from fowalk.sim.api import simulate
+
+    p = sel.params
+    if not sel.is_walker:
+        if args.from_midstride:
+            raise UnsupportedModel(
+                f"--from-midstride is the walker's mid-stride start; model {sel.model.name!r} "
+                f"starts from its own start(params)"
+            )
+        return simulate(p, engine=args.engine, duration=args.duration, rtol=args.rtol,
+                        atol=args.rtol,
+                        progress=not args.json and progress_enabled())  # fmt: skip
     from fowalk.model.hybrid import midstride_state
 
     if args.from_midstride:
@@ -27,11 +42,46 @@ def _run(p, args: argparse.Namespace):
         t0, y0, c0 = midstride_state(p)
     else:
         t0, y0, c0 = 0.0, None, None
-    from fowalk.sim.api import simulate
-
     return simulate(p, y0, c0, engine=args.engine, t0=t0, duration=args.duration,
                     rtol=args.rtol, atol=args.rtol,
                     progress=not args.json and progress_enabled())  # fmt: skip
+
+
+def _mode_name(model, mode: int) -> str:
+    try:
+        return model.mode(int(mode)).name
+    except ValueError:
+        return str(int(mode))
+
+
+def _event_modes(model, e) -> tuple[int, int]:
+    """The modes before and after event ``e`` (from its contacts if it logs no modes)."""
+    if hasattr(e, "mode_before"):
+        return int(e.mode_before), int(e.mode_after)
+    return model.encode(e.contacts_before), model.encode(e.contacts_after)
+
+
+def run_summary(sel: Selection, res) -> dict:
+    """What every model's run reports: model, preset, engine, outcome and message, the
+    event log (time s, name, leg, modes before and after) and the model's ``measures``."""
+    events = []
+    for e in res.events:
+        before, after = _event_modes(sel.model, e)
+        events.append({"t": float(e.t), "name": e.name, "leg": int(e.leg),
+                       "mode_before": _mode_name(sel.model, before),
+                       "mode_after": _mode_name(sel.model, after)})  # fmt: skip
+    return {
+        "model": sel.model.name,
+        "preset": sel.preset,
+        "engine": res.engine,
+        "outcome": res.status.value,
+        "status": res.status.value,
+        "message": res.message,
+        "duration_s": float(res.t[-1] - res.t[0]) if len(res.t) else 0.0,
+        "n_events": len(events),
+        "events": events,
+        "measures": sel.model.measures(res),
+    }
 
 
 def _print_summary(s: dict, preset: str) -> None:
@@ -62,15 +112,32 @@ def _print_summary(s: dict, preset: str) -> None:
     print("\n".join(lines))
 
 
+def _print_model_summary(s: dict) -> None:
+    counts: dict[str, int] = {}
+    for e in s["events"]:
+        counts[e["name"]] = counts.get(e["name"], 0) + 1
+    lines = [
+        f"fowalk simulate: model {s['model']}, preset {s['preset']} ({s['engine']} engine)",
+        f"  outcome            {s['outcome']}: {s['message']}",
+        f"  events             {s['n_events']} in {s['duration_s']:.1f} s"
+        + (" (" + ", ".join(f"{k} {n}" for k, n in counts.items()) + ")" if counts else ""),
+    ]
+    lines += [f"  {k:18s} {v:.6g}" for k, v in s["measures"].items()]
+    print("\n".join(lines))
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from fowalk.sim.measures import summary
     from fowalk.sim.runfile import save_run
 
+    sel = select_model(args)
+    if not sel.is_walker:
+        return _simulate_model(sel, args)
     if args.fig is None and not args.no_fig:
         args.fig = f"{args.preset}_walk.png"
-    p = params_from_args(args)
-    res = _run(p, args)
+    res = _run(sel, args)
     s = summary(res)
+    s.update({k: v for k, v in run_summary(sel, res).items() if k not in s})
     if args.out:
         save_run(args.out, res, summary=s)
         s["out"] = str(args.out)
@@ -86,6 +153,21 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             print(f"  saved run          {args.out}")
         if s.get("figure"):
             print(f"  saved figure       {s['figure']}")
+    return 0
+
+
+def _simulate_model(sel: Selection, args: argparse.Namespace) -> int:
+    """``fowalk simulate`` of a model other than the walker: the summary of
+    :func:`run_summary` (the run file and the figure are the walker's)."""
+    for flag, value in (("--out", args.out), ("--fig", args.fig)):
+        if value:
+            raise UnsupportedModel(
+                f"{flag} (the run file and the figure of fowalk simulate) is for the walker "
+                f"model only; model {sel.model.name!r} prints its summary (--json)"
+            )
+    s = run_summary(sel, _run(sel, args))
+    if not emit(s, args):
+        _print_model_summary(s)
     return 0
 
 
@@ -111,15 +193,78 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_params(args: argparse.Namespace) -> int:
-    from fowalk.model.params import WalkerParams
+def _kind(md) -> str:
+    if "choices" in md:
+        return " | ".join(md["choices"])
+    if md.get("bool"):
+        return "true | false"
+    return str(md["valid"])
 
-    p = params_from_args(args)
+
+def field_rows(p) -> list[dict]:
+    """Every field of the parameters ``p``: name, value, unit, valid range (or choices),
+    default, source of the default and description, from the field metadata."""
+    import dataclasses
+
+    rows = []
+    for f in dataclasses.fields(p):
+        md = f.metadata
+        rows.append({"name": f.name, "value": getattr(p, f.name), "unit": md.get("unit", ""),
+                     "valid": _kind(md), "default": f.default, "source": md.get("source", ""),
+                     "doc": md.get("doc", "")})  # fmt: skip
+    return rows
+
+
+def cmd_params(args: argparse.Namespace) -> int:
+    sel = select_model(args)
+    p = sel.params
     if args.json:
-        print(dumps(p.to_dict()))
+        # the values alone: the form --params reads back; --fields adds the metadata
+        print(dumps(field_rows(p) if args.fields else p.to_dict()))
         return 0
-    for name, unit, rng, doc in WalkerParams.describe():
-        print(f"{name:26s} {getattr(p, name)!s:>12} {unit:8s} {rng:22s} {doc}")
+    print(f"fowalk params: model {sel.model.name}, preset {sel.preset} "
+          f"({type(p).__module__}.{type(p).__qualname__})")  # fmt: skip
+    for r in field_rows(p):
+        default = "" if r["default"] == r["value"] else f" (default {r['default']})"
+        source = f" [{r['source']}]" if r["source"] else ""
+        print(f"{r['name']:26s} {r['value']!s:>12} {r['unit']:8s} {r['valid']:22s} "
+              f"{r['doc']}{default}{source}")  # fmt: skip
+    return 0
+
+
+def _model_rows() -> list[dict]:
+    """Every built-in and installed model: name, where it comes from, its presets (or why it
+    does not load)."""
+    from importlib.metadata import entry_points
+
+    from fowalk.model import registry
+    from fowalk.model.interface import ModelError
+
+    eps = {ep.name: ep for ep in entry_points(group=registry.ENTRY_POINT_GROUP)}
+    rows = []
+    for name in registry.available():
+        origin = ("built-in", registry.BUILTIN[name]) if name in registry.BUILTIN else (
+            "installed", eps[name].value)  # fmt: skip
+        row = {"name": name, "kind": origin[0], "module": origin[1]}
+        try:
+            m = registry.get_model(name)
+        except ModelError as exc:  # listed with the reason, so the other models still show
+            rows.append({**row, "presets": [], "sections": [], "error": str(exc)})
+            continue
+        rows.append({**row, "presets": list(m.presets), "sections": list(m.sections),
+                     "error": None})  # fmt: skip
+    return rows
+
+
+def cmd_models(args: argparse.Namespace) -> int:
+    rows = _model_rows()
+    if emit({"models": rows}, args):
+        return 0
+    for r in rows:
+        what = ("presets " + ", ".join(r["presets"])) if r["error"] is None else (
+            f"does not load: {r['error']}")  # fmt: skip
+        print(f"{r['name']:16s} {r['kind']:9s} {r['module']:32s} {what}")
+    print("\nany model module runs too: --model path/to/model.py (docs/models.md)")
     return 0
 
 
@@ -148,7 +293,15 @@ def add_parsers(sub) -> None:
     sp.add_argument("--out", metavar="PNG")
     sp.set_defaults(func=cmd_plot)
 
-    sp = sub.add_parser("params", help="list parameters, units and valid ranges")
+    sp = sub.add_parser("params", help="list parameters, units, valid ranges and sources")
     add_param_args(sp)
-    sp.add_argument("--json", action="store_true")
+    sp.add_argument("--json", action="store_true",
+                    help="print the values as one JSON object (a valid --params file)")  # fmt: skip
+    sp.add_argument("--fields", action="store_true",
+                    help="with --json: every field's value, unit, valid range, default, source "
+                    "and description instead")  # fmt: skip
     sp.set_defaults(func=cmd_params)
+
+    sp = sub.add_parser("models", help="list the built-in and installed models and presets")
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.set_defaults(func=cmd_models)

@@ -9,7 +9,8 @@ from fowalk.cli.common import (
     add_param_args,
     emit,
     fmt,
-    params_from_args,
+    require_walker,
+    select_model,
 )
 from fowalk.sim.api import ENGINES
 from fowalk.sweeps.switchoff import AFTER_S, BEFORE_S, DELTA_M, DELTA_RANGE, run_switch_off
@@ -58,7 +59,9 @@ def _print_report(rep: dict) -> None:
 def cmd_switch_off(args) -> int:
     """``fowalk switch-off``."""
 
-    p = params_from_args(args)
+    sel = select_model(args)
+    require_walker(sel, "switch-off", "it freezes the walker's foot-placement feedback")
+    p = sel.params
     if p.model == "bslip":
         raise UsageError("preset 'bslip' has no foot-placement feedback to switch off; valid: "
                          "case1, case2, case3, point-foot")  # fmt: skip

@@ -628,41 +628,53 @@ def preset(name: str) -> WalkerParams:
 # ---------------------------------------------------------------------------------------
 # Overrides from files and key=value strings
 # ---------------------------------------------------------------------------------------
-def _coerce(name: str, raw: Any) -> Any:
-    fields = {f.name: f for f in dataclasses.fields(WalkerParams)}
-    f = fields[name]
+def _coerce(cls: type, name: str, raw: Any) -> Any:
+    """The value of field ``name`` of the parameter dataclass ``cls`` read from ``raw``: text
+    (``--set``) is parsed by the field's kind (its metadata: ``bool``, ``choices``, or a
+    ``Range``, integer or not); a whole number from a file becomes a float unless the
+    field is an integer. The value is validated later, by the dataclass."""
+    f = {f.name: f for f in dataclasses.fields(cls)}[name]
+    md = f.metadata
+    integer = "valid" in md and md["valid"].integer
     if not isinstance(raw, str):
-        if isinstance(raw, int) and not isinstance(raw, bool) and "range" in f.metadata:
+        if isinstance(raw, int) and not isinstance(raw, bool) and "range" in md and not integer:
             return float(raw)
         return raw
     s = raw.strip()
-    if f.metadata.get("bool"):
+    if md.get("bool"):
         if s.lower() in ("true", "1", "yes", "on"):
             return True
         if s.lower() in ("false", "0", "no", "off"):
             return False
         raise ParameterError(f"{name} = {raw!r} is not valid; expected true or false")
-    if "choices" in f.metadata:
+    if "choices" in md:
         return s
     try:
-        return float(s)
+        return int(s) if integer else float(s)
     except ValueError:
+        kind = "an integer" if integer else "a number"
         raise ParameterError(
-            f"{name} = {raw!r} is not a number; valid range {f.metadata['valid']} "
-            f"{f.metadata['unit']}"
+            f"{name} = {raw!r} is not {kind}; valid range {md['valid']} {md.get('unit', '')}"
         ) from None
 
 
-def with_overrides(p: WalkerParams, overrides: Mapping[str, Any]) -> WalkerParams:
-    """Return ``p`` with fields replaced by name; unknown names raise :class:`ParameterError`."""
-    names = {f.name for f in dataclasses.fields(WalkerParams)}
+def with_overrides(p: Any, overrides: Mapping[str, Any]) -> Any:
+    """Return ``p`` with fields replaced by name; unknown names raise :class:`ParameterError`.
+
+    ``p`` is a parameter dataclass of any model (:class:`WalkerParams`, a
+    :class:`fowalk.model.interface.ModelParams` subclass): the fields' metadata says how
+    text is read, and the dataclass validates the new values (the message names field,
+    value and valid range).
+    """
+    cls = type(p)
+    names = {f.name for f in dataclasses.fields(cls)}
     clean = {}
     for key, raw in overrides.items():
         if key not in names:
             raise ParameterError(
                 f"unknown parameter {key!r}; valid names: {', '.join(sorted(names))}"
             )
-        clean[key] = _coerce(key, raw)
+        clean[key] = _coerce(cls, key, raw)
     return dataclasses.replace(p, **clean)
 
 
