@@ -201,6 +201,11 @@ def _kind(md) -> str:
     return str(md["valid"])
 
 
+def _short(v) -> str:
+    """A value for the text table: floats to 10 significant digits."""
+    return format(v, ".10g") if isinstance(v, float) else str(v)
+
+
 def field_rows(p) -> list[dict]:
     """Every field of the parameters ``p``: name, value, unit, valid range (or choices),
     default, source of the default and description, from the field metadata."""
@@ -222,12 +227,11 @@ def cmd_params(args: argparse.Namespace) -> int:
         # the values alone: the form --params reads back; --fields adds the metadata
         print(dumps(field_rows(p) if args.fields else p.to_dict()))
         return 0
-    print(f"fowalk params: model {sel.model.name}, preset {sel.preset} "
-          f"({type(p).__module__}.{type(p).__qualname__})")  # fmt: skip
+    print(f"fowalk params: model {sel.model.name}, preset {sel.preset}")
     for r in field_rows(p):
         default = "" if r["default"] == r["value"] else f" (default {r['default']})"
         source = f" [{r['source']}]" if r["source"] else ""
-        print(f"{r['name']:26s} {r['value']!s:>12} {r['unit']:8s} {r['valid']:22s} "
+        print(f"{r['name']:26s} {_short(r['value']):>12} {r['unit']:8s} {r['valid']:22s} "
               f"{r['doc']}{default}{source}")  # fmt: skip
     return 0
 
