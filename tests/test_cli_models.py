@@ -1,0 +1,300 @@
+"""Any model through the command line: by preset, by file, by installed entry point.
+
+The example model (``examples/damped_slip.py``) is run through the CLI and checked against
+an independent integration of its own equations (scipy's ``solve_ivp`` with its event
+location, which shares no code with the engines); small models written here check the
+entry-point lookup and that every bad model is an ``error:`` line with exit code 2.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from fowalk.cli import main
+from fowalk.model.interface import load_model
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = str(ROOT / "examples" / "damped_slip.py")
+
+
+def run(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "fowalk.cli", *args], capture_output=True,
+                          text=True, timeout=900, env=env)  # fmt: skip
+
+
+def _json(r: subprocess.CompletedProcess) -> dict:
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in r.stdout.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stdout  # one JSON object, nothing else on stdout
+    return json.loads(lines[0])
+
+
+def _err(capsys, rc: int) -> str:
+    cap = capsys.readouterr()
+    assert rc == 2, cap
+    assert cap.err.startswith("error: ") and cap.err.count("\n") == 1, cap.err
+    return cap.err
+
+
+# ---------------------------------------------------------------------------------------
+# Small models, as a user would write them
+# ---------------------------------------------------------------------------------------
+#: A unit oscillator that logs each zero crossing of X: modes UP (X > 0) and DOWN.
+OSCILLATOR = """
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from fowalk.model.interface import EventSection, Guard, ModelParams, Transition, param, param_index
+
+NAME = "{name}"
+
+
+@dataclass(frozen=True)
+class Params(ModelParams):
+    omega: float = param(1.0, unit="rad/s", range=(0.0, 100.0), open_lo=True,
+                         doc="angular frequency", source="chosen for the test")
+
+
+P = param_index(Params)
+
+
+class State(enum.IntEnum):
+    X = 0
+    V = 1
+
+
+class Mode(enum.IntEnum):
+    UP = 0
+    DOWN = 1
+
+
+def flow(t, y, p, mode):
+    return (y[State.V], -p[P.omega] * p[P.omega] * y[State.X])
+
+
+def above(t, y, p):
+    return {above}
+
+
+def below(t, y, p):
+    return -y[State.X]
+
+
+GUARDS = {{Mode.UP: (Guard("down", above{chain}),), Mode.DOWN: (Guard("up", below),)}}
+TRANSITIONS = {{(Mode.UP, "down"): Transition({after_down}), (Mode.DOWN, "up"): Transition(Mode.UP)}}
+
+
+def _lift(z, params):
+    return 0.0, np.array([0.0, float(z[0])]), Mode.DOWN
+
+
+SECTIONS = {{"down": EventSection("down", "down", ("V",), _lift)}}
+
+
+def start(params):
+    return 0.0, np.array([1.0, 0.0]), Mode.UP
+
+
+def measures(result):
+    t = result.event_times("down")
+    return {{"period_s": float(t[-1] - t[-2])}} if len(t) > 1 else {{}}
+"""
+
+
+def oscillator(path: Path, name: str = "oscillator", **kw: str) -> str:
+    """Write the oscillator model (with the replacements ``kw``) to ``path``."""
+    fields = {"name": name, "above": "y[State.X]", "chain": "", "after_down": "Mode.DOWN"}
+    path.write_text(textwrap.dedent(OSCILLATOR.format(**{**fields, **kw})))
+    return str(path)
+
+
+# ---------------------------------------------------------------------------------------
+# The example through the CLI
+# ---------------------------------------------------------------------------------------
+def test_params_of_the_example(tmp_path, capsys):
+    assert main(["params", "--model", EXAMPLE, "--json", "--fields"]) == 0
+    rows = {r["name"]: r for r in json.loads(capsys.readouterr().out)}
+    k = rows["stiffness_Npm"]
+    assert (k["unit"], k["valid"], k["default"]) == ("N/m", "(0, 1e+07]", 13969.0)
+    assert "Geyer" in k["source"]
+    assert rows["slope_rad"]["value"] == 0.01
+    # the values alone (--json) are a --params file: a round trip gives the same values
+    assert main(["params", "--model", EXAMPLE, "--set", "damping_Nspm=45", "--json"]) == 0
+    f = tmp_path / "p.json"
+    f.write_text(capsys.readouterr().out)
+    assert main(["params", "--model", EXAMPLE, "--params", str(f), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["damping_Nspm"] == 45.0
+    # the text table names unit, range and source
+    assert main(["params", "--model", EXAMPLE]) == 0
+    out = capsys.readouterr().out
+    assert "damping_Nspm" in out and "N s/m" in out and "[0, 10000]" in out
+
+
+def _independent_step(params, z: np.ndarray, *, rtol: float = 1e-11) -> tuple[float, np.ndarray]:
+    """The example's step map from the left midstance ``z = (Y, VX, VY)`` to the next
+    midstance, integrated by ``solve_ivp`` with its own event location (the model's
+    numpy functions; no engine code)."""
+    mod = load_model(EXAMPLE).module
+    pv = params.vector()
+    t, y, mode = mod._lift(z, params)
+    for _ in range(10):
+        guards = mod.GUARDS[mode]
+        events = []
+        for g in guards:
+            ev = (lambda g: lambda s, x: float(g.fn(s, x, pv, *g.args)))(g)
+            ev.terminal, ev.direction = True, -1
+            events.append(ev)
+        sol = solve_ivp(lambda s, x, m=mode: mod.flow(s, x, pv, m), (t, t + 5.0), y,
+                        events=events, rtol=rtol, atol=rtol, method="DOP853")  # fmt: skip
+        i = next(k for k, te in enumerate(sol.t_events) if te.size)
+        g = guards[i]
+        assert g.kind == "transition", g.name
+        t, y = float(sol.t_events[i][0]), sol.y_events[i][0].copy()
+        tr = mod.TRANSITIONS.get((mode, g.key)) or mod.TRANSITIONS[(mode, g.name)]
+        if tr.reset is not None:
+            y[list(tr.slots)] = tr.reset(t, y, pv, *(tr.args or g.args))
+        mode = tr.next_mode
+        if g.name == "midstance":
+            return t, y[[1, 2, 3]]
+    raise AssertionError("no midstance within ten events")
+
+
+def test_simulate_the_example():
+    s = _json(run("simulate", "--model", EXAMPLE, "--engine", "reference", "--duration", "5",
+                  "--json"))  # fmt: skip
+    assert (s["model"], s["preset"], s["outcome"]) == ("damped-slip", "damped-slip", "ok")
+    names = [e["name"] for e in s["events"]]
+    # every step: touchdown of the swing leg, lift-off of the trailing leg, midstance
+    assert names[: 3 * (len(names) // 3)] == ["touchdown", "liftoff", "midstance"] * (
+        len(names) // 3)  # fmt: skip
+    legs = [e["leg"] for e in s["events"] if e["name"] == "touchdown"]
+    assert legs == [1, 0] * (len(legs) // 2) + [1] * (len(legs) % 2)  # the legs alternate
+    # the first step from the default start against the independent integration (the
+    # reference engine at rtol 1e-10, solve_ivp's DOP853 at 1e-11): measured 3e-12 s apart;
+    # 1e-9 s is a hundred times the integrators' tolerance on a 0.45 s step
+    mod = load_model(EXAMPLE).module
+    t_mid, _ = _independent_step(mod.Params(), np.array(mod.GAIT_GUESS))
+    t_cli = next(e["t"] for e in s["events"] if e["name"] == "midstance")
+    assert abs(t_cli - t_mid) < 1e-9
+    m = s["measures"]
+    assert set(m) == {"step_time_s", "step_length_m", "speed_mps", "double_support_frac"}
+    assert abs(m["speed_mps"] - m["step_length_m"] / m["step_time_s"]) < 1e-12
+    assert 0.0 < m["double_support_frac"] < 1.0
+
+
+def test_walker_only_commands_refuse_other_models(capsys):
+    err = _err(capsys, main(["switch-off", "--model", EXAMPLE]))
+    assert "walker model only" in err and "damped-slip" in err
+    err = _err(capsys, main(["switch-off", "--preset", "rimless-wheel"]))
+    assert "walker model only" in err and "rimless-wheel" in err
+    err = _err(capsys, main(["compare", "--presets", "case2", "rimless-wheel"]))
+    assert "walker model only" in err and "rimless-wheel" in err
+    err = _err(capsys, main(["simulate", "--preset", "rimless-wheel", "--from-midstride"]))
+    assert "--from-midstride" in err
+    err = _err(capsys, main(["simulate", "--model", EXAMPLE, "--out", "x.npz"]))
+    assert "--out" in err
+
+
+# ---------------------------------------------------------------------------------------
+# Bad models and bad input: one error line, exit code 2
+# ---------------------------------------------------------------------------------------
+def test_bad_model_files(tmp_path, capsys):
+    err = _err(capsys, main(["params", "--model", str(tmp_path / "missing.py")]))
+    assert "missing.py" in err and "does not exist" in err
+
+    broken = tmp_path / "broken.py"
+    broken.write_text("def flow(:\n")
+    err = _err(capsys, main(["simulate", "--model", str(broken)]))
+    assert "failed to import" in err and "SyntaxError" in err
+
+    lacking = tmp_path / "lacking.py"
+    lacking.write_text(Path(oscillator(tmp_path / "full.py")).read_text().replace(
+        "SECTIONS = ", "_SECTIONS = "))  # fmt: skip
+    err = _err(capsys, main(["params", "--model", str(lacking)]))
+    assert "does not define SECTIONS" in err
+
+    # equations that do not bind: flow returns one entry for a state of two
+    short = tmp_path / "short.py"
+    short.write_text(
+        Path(tmp_path / "full.py")
+        .read_text()
+        .replace(
+            "return (y[State.V], -p[P.omega] * p[P.omega] * y[State.X])", "return (y[State.V],)"
+        )
+    )
+    err = _err(capsys, main(["simulate", "--model", str(short), "--engine", "reference",
+                             "--json"]))  # fmt: skip
+    assert "flow" in err and "entries" in err
+
+
+def test_bad_preset_and_parameters(tmp_path, capsys):
+    f = oscillator(tmp_path / "osc.py")
+    err = _err(capsys, main(["params", "--model", f, "--preset", "nonesuch"]))
+    assert "nonesuch" in err and "oscillator" in err  # names the valid presets
+    err = _err(capsys, main(["params", "--model", f, "--set", "omega=-2"]))
+    assert "omega = -2.0 rad/s is out of range; valid range (0, 100] rad/s" in err
+    err = _err(capsys, main(["params", "--model", f, "--set", "mass_kg=2"]))
+    assert "unknown parameter 'mass_kg'; valid names: omega" in err
+    err = _err(capsys, main(["params", "--model", EXAMPLE, "--set", "slope_rad=nan"]))
+    assert "slope_rad = nan is not a finite number" in err
+    err = _err(capsys, main(["params", "--preset", "rimless-wheel", "--set", "n_spokes=8.5"]))
+    assert "n_spokes = '8.5' is not an integer" in err
+    err = _err(capsys, main(["params", "--model", "no-such-model"]))
+    assert "no-such-model" in err and "rimless-wheel" in err
+
+
+def test_guard_that_never_fires_and_one_that_fires_forever(tmp_path):
+    # a guard that stays positive: the run reaches its duration, outcome ok, no events
+    never = oscillator(tmp_path / "never.py", above="2.0 + y[State.X]")
+    s = _json(run("simulate", "--model", never, "--engine", "reference", "--duration", "3",
+                  "--json"))  # fmt: skip
+    assert s["outcome"] == "ok" and s["events"] == [] and s["message"]
+    # a chained guard that is negative at once and stays so after its own transition:
+    # an endless chain of simultaneous events is a Zeno outcome with a message
+    stuck = oscillator(tmp_path / "stuck.py", above="-1.0 + 0.0 * y[State.X]",
+                       chain=", chain=True", after_down="Mode.UP")  # fmt: skip
+    s = _json(run("simulate", "--model", stuck, "--engine", "reference", "--duration", "3",
+                  "--json"))  # fmt: skip
+    assert s["outcome"] == "zeno" and "zeno" in s["message"]
+
+
+# ---------------------------------------------------------------------------------------
+# Installed models: the entry-point group fowalk.models
+# ---------------------------------------------------------------------------------------
+def test_installed_model_is_found(tmp_path):
+    site = tmp_path / "site"
+    pkg = site / "mymodels"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    oscillator(pkg / "tiny.py", name="mymodel")
+    dist = site / "mymodels-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: mymodels\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[fowalk.models]\nmymodel = mymodels.tiny\n")
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")]),
+    }
+    models = {m["name"]: m for m in _json(run("models", "--json", env=env))["models"]}
+    assert models["mymodel"]["kind"] == "installed"
+    assert models["mymodel"]["module"] == "mymodels.tiny"
+    assert models["mymodel"]["presets"] == ["mymodel"]
+    assert models["walker"]["presets"][:3] == ["case1", "case2", "case3"]
+    s = _json(run("simulate", "--model", "mymodel", "--engine", "reference", "--duration",
+                  "20", "--json", env=env))  # fmt: skip
+    assert s["model"] == "mymodel" and s["outcome"] == "ok"
+    # a unit oscillator crosses zero downwards once per period 2 pi; the events are
+    # located to the integrator's tolerance (rtol 1e-10): 1e-8
+    assert abs(s["measures"]["period_s"] - 2.0 * np.pi) < 1e-8
+    assert [e["name"] for e in s["events"]][:4] == ["down", "up", "down", "up"]
