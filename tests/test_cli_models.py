@@ -16,7 +16,6 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
-import pytest
 from scipy.integrate import solve_ivp
 
 from fowalk.cli import main
@@ -92,7 +91,8 @@ def below(t, y, p):
 
 
 GUARDS = {{Mode.UP: (Guard("down", above{chain}),), Mode.DOWN: (Guard("up", below),)}}
-TRANSITIONS = {{(Mode.UP, "down"): Transition({after_down}), (Mode.DOWN, "up"): Transition(Mode.UP)}}
+TRANSITIONS = {{(Mode.UP, "down"): Transition({after_down}),
+               (Mode.DOWN, "up"): Transition(Mode.UP)}}
 
 
 def _lift(z, params):
@@ -141,6 +141,16 @@ def test_params_of_the_example(tmp_path, capsys):
     assert "damping_Nspm" in out and "N s/m" in out and "[0, 10000]" in out
 
 
+def _event(g, pv):
+    """``g`` as a terminal ``solve_ivp`` event, positive to non-positive."""
+
+    def ev(s, x):
+        return float(g.fn(s, x, pv, *g.args))
+
+    ev.terminal, ev.direction = True, -1
+    return ev
+
+
 def _independent_step(params, z: np.ndarray, *, rtol: float = 1e-11) -> tuple[float, np.ndarray]:
     """The example's step map from the left midstance ``z = (Y, VX, VY)`` to the next
     midstance, integrated by ``solve_ivp`` with its own event location (the model's
@@ -150,11 +160,7 @@ def _independent_step(params, z: np.ndarray, *, rtol: float = 1e-11) -> tuple[fl
     t, y, mode = mod._lift(z, params)
     for _ in range(10):
         guards = mod.GUARDS[mode]
-        events = []
-        for g in guards:
-            ev = (lambda g: lambda s, x: float(g.fn(s, x, pv, *g.args)))(g)
-            ev.terminal, ev.direction = True, -1
-            events.append(ev)
+        events = [_event(g, pv) for g in guards]
         sol = solve_ivp(lambda s, x, m=mode: mod.flow(s, x, pv, m), (t, t + 5.0), y,
                         events=events, rtol=rtol, atol=rtol, method="DOP853")  # fmt: skip
         i = next(k for k, te in enumerate(sol.t_events) if te.size)
