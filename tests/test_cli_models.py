@@ -16,10 +16,12 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
 from fowalk.cli import main
 from fowalk.model.interface import load_model
+from fowalk.stability.results import pairing_distance
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = str(ROOT / "examples" / "damped_slip.py")
@@ -304,3 +306,60 @@ def test_installed_model_is_found(tmp_path):
     # located to the integrator's tolerance (rtol 1e-10): 1e-8
     assert abs(s["measures"]["period_s"] - 2.0 * np.pi) < 1e-8
     assert [e["name"] for e in s["events"]][:4] == ["down", "up", "down", "up"]
+
+
+# ---------------------------------------------------------------------------------------
+# Orbits of any model: the same JSON object
+# ---------------------------------------------------------------------------------------
+ORBIT_KEYS = {"converged", "residual", "section", "multipliers", "max_modulus", "stable",
+              "method_agreement"}  # fmt: skip
+
+
+def _check_orbit_json(out: dict) -> np.ndarray:
+    """The keys every model's orbit has; returns the multipliers (complex, shape (dim,))."""
+    assert ORBIT_KEYS <= set(out), ORBIT_KEYS - set(out)
+    assert out["converged"] is True, out.get("message")
+    sec = out["section"]
+    assert len(sec["names"]) == len(sec["fixed_point"]) == len(out["multipliers"])
+    assert all(len(m) == 2 for m in out["multipliers"])  # [re, im] pairs
+    mults = np.array([complex(a, b) for a, b in out["multipliers"]])
+    assert out["max_modulus"] == pytest.approx(np.abs(mults).max(), rel=1e-12)
+    return mults
+
+
+@pytest.mark.slow
+def test_orbit_of_the_example():
+    out = _json(run("orbit", "--model", EXAMPLE, "--json"))
+    mults = _check_orbit_json(out)
+    assert out["section"]["names"] == ["Y", "VX", "VY"]
+    z = np.array(out["section"]["fixed_point"])
+    params = load_model(EXAMPLE).module.Params()
+    # a fixed point of the independent step map too: the orbit's residual plus the two
+    # integrations' error over one step (rtol 1e-10 and 1e-11) is ~1e-10; 1e-8
+    _, pz = _independent_step(params, z)
+    assert np.abs(pz - z).max() < 1e-8
+    # its multipliers by central differences of the independent map (h 1e-5: truncation
+    # ~h^2, integration error / h ~1e-6); 1e-4
+    h = 1e-5
+    jac = np.column_stack([(_independent_step(params, z + h * e)[1]
+                            - _independent_step(params, z - h * e)[1]) / (2 * h)
+                           for e in np.eye(3)])  # fmt: skip
+    ref = np.linalg.eigvals(jac)
+    assert pairing_distance(mults, ref) < 1e-4
+    assert out["stable"] is True and out["max_modulus"] < 1.0
+    # fd, saltation and shooting differentiate one map (the walker's measured agreement
+    # is ~2e-8); 1e-6
+    assert out["method_agreement"] < 1e-6
+
+
+@pytest.mark.slow
+def test_orbit_of_the_simplest_walker():
+    out = _json(run("orbit", "--preset", "simplest-walker", "--set", "slope_rad=0.009",
+                    "--json"))  # fmt: skip
+    mults = _check_orbit_json(out)
+    # the long-period gait of Garcia et al. (1998) at gamma = 0.009: eigenvalues printed
+    # as -0.191 +- 0.556 i; fowalk's differ by ~1.6e-3 (docs/validation.md says why); 3e-3
+    top = mults[np.argsort(-np.abs(mults))[:2]]
+    assert pairing_distance(top, np.array([-0.191 + 0.556j, -0.191 - 0.556j])) < 3e-3
+    assert out["stable"] is True
+    assert out["method_agreement"] < 1e-6
