@@ -8,27 +8,36 @@ The model is the bipedal SLIP walker of Geyer, Seyfarth & Blickhan (2006, Proc. 
 273:2861) with a linear damper in each leg:
 
 * a point mass ``m`` on two massless legs, each a spring of stiffness ``k`` and rest length
-  ``L0`` in parallel with a damper ``c``; a stance leg pushes with the axial force
+  ``L0`` in parallel with a damper ``c``; a leg on the ground pushes with the axial force
   ``F = k (L0 - l) - c dl/dt`` (``l`` its length);
 * the swing leg is held at the fixed attack angle ``alpha0`` to the ground; its foot lands
   when it reaches the ground (``touchdown``), which it may only do once the mass has passed
-  over the stance foot (``midstance``, which splits single support into two modes);
-* a stance leg lifts off when its force reaches zero (``liftoff``): with damping that is
-  before it regains its rest length, and the spring energy left in it is lost (logged as
-  ``Event.released_J``); both legs on the ground is double support.
+  over the stance foot (``midstance``, which splits single support into two modes, so that
+  a swing foot below the ground line behind the stance foot is not a landing);
+* a leg on the ground lifts off when its force reaches zero (``liftoff``): with damping that
+  is before it regains its rest length, and the spring energy left in it is lost (the
+  ``stored_energy`` hook: logged as ``Event.released_J``); both legs on the ground is double
+  support.
 
 Why a slope: the dampers drain energy every step, so a periodic gait needs a power source.
 A slope ``slope_rad`` is the simplest one: one parameter, no clock, the flow stays smooth
 and autonomous, and gravity's work per step (``m g sin(gamma)`` times the step length)
 balancing the dampers' loss selects one speed. The conservative SLIP has a family of gaits,
 one per energy, hence a multiplier 1 along the family; here the gait is isolated, so its
-fixed point is a clean Newton target and all its multipliers say something. The equations
-are written in the slope's frame: ``x`` along the slope (downhill), ``y`` normal to it, and
-gravity has components ``(g sin(gamma), -g cos(gamma))``.
+fixed point is a clean Newton target and all its multipliers say something. The damping
+(30 N s/m, a damping ratio of 1.4 % of the leg's mass-spring) and the slope (0.01 rad) are
+this example's choice: at them the gait is stable and walks at 1.2 m/s, the speed of
+Geyer et al.'s walking gaits.
 
-The state stores, for each leg, the mass's position ahead of that leg's foot (``D_L``,
-``D_R``) rather than the feet's positions: the map then needs no translation, and the
-midstance event (``D = 0`` of the stance leg) is a coordinate crossing zero.
+Coordinates: the slope's frame (``x`` along the slope, downhill; ``y`` normal to it; gravity
+``(g sin(gamma), -g cos(gamma))``). The legs are labelled by role, not by side, as in the
+simplest walker: leg ``A`` is the stance leg (in double support: the trailing one), leg
+``B`` the swing leg (in double support: the leading one); at the trailing leg's lift-off the
+labels swap (a reset of both). The state stores the mass's position ahead of each foot
+(``D_A``, ``D_B``) rather than the feet's positions. With both choices every step starts
+from the same mode and the same kind of state: the return map from one midstance to the
+next is a map of one step (``midstance`` section), and two of them make the stride
+(``stride`` section, whose multipliers are the squares of the step map's).
 """
 
 from __future__ import annotations
@@ -83,49 +92,33 @@ P = param_index(Params)
 
 
 class State(enum.IntEnum):
-    """Mass position ``X`` along the slope and ``Y`` above it (m), its velocity ``VX``,
-    ``VY`` (m/s), and the mass's position ahead of the left and right foot ``D_L``, ``D_R``
-    (m; of a swing leg: not used until its touchdown sets it)."""
+    """The mass's height ``Y`` above the slope (m) and velocity ``VX``, ``VY`` (m/s), its
+    position ahead of the stance foot ``D_A`` and of the other foot ``D_B`` (m; of a swing
+    leg: held at 0 until its touchdown sets it), and its position ``X`` along the slope (m;
+    last: nothing reads it)."""
 
-    X = 0
-    Y = 1
-    VX = 2
-    VY = 3
-    D_L = 4
-    D_R = 5
+    Y = 0
+    VX = 1
+    VY = 2
+    D_A = 3
+    D_B = 4
+    X = 5
 
 
 class Mode(enum.IntEnum):
-    """Double support, or single support on one leg with the mass behind or ahead of its
-    foot (split at midstance, so that touchdown is watched only once the mass has passed
-    over the stance foot: a swing foot that would scuff the ground behind the stance leg
-    does not land)."""
+    """Single support with the mass behind or ahead of the stance foot, or double support."""
 
-    DOUBLE = 0
-    LEFT_BEHIND = 1
-    LEFT_AHEAD = 2
-    RIGHT_BEHIND = 3
-    RIGHT_AHEAD = 4
+    BEHIND = 0
+    AHEAD = 1
+    DOUBLE = 2
 
 
-def decode(mode: int) -> tuple[int, int]:
-    """The contact pair ``(left, right)`` of ``mode`` (1 stance, 0 swing)."""
-    return (1, 1) if mode == Mode.DOUBLE else (1, 0) if mode <= Mode.LEFT_AHEAD else (0, 1)
-
-
-def encode(parts) -> int:
-    """The mode of the contact pair ``(left, right)`` (single support: before midstance)."""
-    modes = {(1, 1): Mode.DOUBLE, (1, 0): Mode.LEFT_BEHIND, (0, 1): Mode.RIGHT_BEHIND}
-    return int(modes[tuple(int(c) for c in parts)])  # KeyError for (0, 0): no flight mode
-
-
-def _on(mode, leg):
-    """1.0 if ``leg``'s foot is on the ground in ``mode`` (an integer), else 0.0."""
-    return 1.0 if mode == 0 or (mode - 1) // 2 == leg else 0.0
-
-
-N_ERR = 4  # X, Y, VX, VY; D_L and D_R follow from X
-_D0 = int(State.D_L)  # D of leg 0 (left); of leg 1 (right) next to it
+POSITION = int(State.X)  # the forward position: orbits report their mean speed
+#: The entries the field, guards and resets read (the sensitivity methods differentiate
+#: these): all but ``X``, which drifts from step to step and so has no periodic value.
+N_DYN = 5
+_A, _B = 0, 1  # leg arguments: the stance (trailing) leg and the other one
+_D0 = int(State.D_A)  # D of leg A; of leg B next to it
 
 
 def _d(y, leg):
@@ -149,28 +142,34 @@ def _push(y, p, leg, on):
     return f * d, f * y[State.Y]
 
 
+def _b_on(mode):
+    """1.0 if leg B is on the ground in ``mode`` (an integer): double support."""
+    return 1.0 if mode == 2 else 0.0
+
+
 def flow(t, y, p, mode):
-    """Gravity on the slope plus the force of each stance leg along it."""
-    axl, ayl = _push(y, p, 0, _on(mode, 0))
-    axr, ayr = _push(y, p, 1, _on(mode, 1))
+    """Gravity on the slope plus the force of each leg on the ground along it."""
+    axa, aya = _push(y, p, _A, 1.0)
+    axb, ayb = _push(y, p, _B, _b_on(mode))
     g = p[P.gravity_mps2]
     vx = y[State.VX]
-    return (vx, y[State.VY], g * sin(p[P.slope_rad]) + axl + axr,
-            -g * cos(p[P.slope_rad]) + ayl + ayr, vx, vx)  # fmt: skip
+    # a swinging leg has no foot: its D_B is held (at 0) until its touchdown sets it
+    return (y[State.VY], g * sin(p[P.slope_rad]) + axa + axb,
+            -g * cos(p[P.slope_rad]) + aya + ayb, vx, _b_on(mode) * vx, vx)  # fmt: skip
 
 
-def touchdown(t, y, p, leg):
-    """Height (m) of ``leg``'s swinging foot above the ground (held at the attack angle)."""
+def touchdown(t, y, p):
+    """Height (m) of the swinging foot above the ground (held at the attack angle)."""
     return y[State.Y] - p[P.leg_length_m] * sin(p[P.attack_angle_rad])
 
 
-def behind_foot(t, y, p, leg):
-    """Positive while the mass is behind ``leg``'s (stance) foot: midstance at zero."""
-    return -_d(y, leg)
+def behind_foot(t, y, p):
+    """Positive while the mass is behind the stance foot: midstance at zero."""
+    return -_d(y, _A)
 
 
 def liftoff(t, y, p, leg):
-    """A stance leg stays on the ground while it pushes (a foot cannot pull)."""
+    """A leg stays on the ground while it pushes (a foot cannot pull)."""
     return leg_force(t, y, p, leg)
 
 
@@ -180,9 +179,16 @@ def moving_forward(t, y, p):
     return y[State.VX]
 
 
-def reset_touchdown(t, y, p, leg):
-    """The new stance foot is where the swing foot touched: ``L0 cos(alpha0)`` ahead."""
+def reset_touchdown(t, y, p):
+    """The swing foot lands ``L0 cos(alpha0)`` ahead of the mass: the new ``D_B``."""
     return (-p[P.leg_length_m] * cos(p[P.attack_angle_rad]),)
+
+
+def reset_swap(t, y, p):
+    """The trailing leg A has lifted off: the leading leg B is the new stance leg A, and
+    the new swing leg's ``D_B`` is held at 0 (so that the state at a section is the same
+    at every step)."""
+    return (y[State.D_B], 0.0 * y[State.D_A])
 
 
 def _spring(y, p, leg):
@@ -193,67 +199,50 @@ def _spring(y, p, leg):
 
 
 def stored_energy(t, y, p, mode):
-    """Spring energy (J) of the stance legs: what a lift-off at nonzero compression drops."""
-    return _on(mode, 0) * _spring(y, p, 0) + _on(mode, 1) * _spring(y, p, 1)
+    """Spring energy (J) of the legs on the ground: what a lift-off at nonzero compression
+    drops."""
+    return _spring(y, p, _A) + _b_on(mode) * _spring(y, p, _B)
 
 
+# The legs have no fixed side, so every guard is the body's (leg -1) and is named by role.
 _STOPPED = Guard("stopped", moving_forward, kind="fell")
-
-
-def _single(stance: int) -> dict:
-    """Guards of single support on ``stance``: before and after midstance."""
-    swing = 1 - stance
-    # the stance leg unloading in single support would start a flight phase: a running
-    # gait, which this walking model does not have
-    unloaded = Guard("unloaded", liftoff, (stance,), stance, kind="nonphysical")
-    behind, ahead = (Mode.LEFT_BEHIND, Mode.LEFT_AHEAD) if stance == 0 else (
-        Mode.RIGHT_BEHIND, Mode.RIGHT_AHEAD)  # fmt: skip
-    return {
-        # midstance is an event of the body (leg -1: the mass passes over the stance
-        # foot), so that a section at it fires at either leg's; chain: a lift-off with the
-        # mass already ahead of the new stance foot passes midstance at once
-        behind: (Guard("midstance", behind_foot, (stance,), chain=True), unloaded, _STOPPED),
-        ahead: (Guard("touchdown", touchdown, (swing,), swing), unloaded, _STOPPED),
-    }
-
-
+# the stance leg unloading in single support would start a flight phase: a running gait,
+# which this walking model does not have
+_UNLOADED = Guard("unloaded", liftoff, (_A,), kind="nonphysical")
 GUARDS = {
-    **_single(0),
-    **_single(1),
+    # chain: a lift-off with the mass already ahead of the new stance foot passes midstance
+    # at once
+    Mode.BEHIND: (Guard("midstance", behind_foot, chain=True), _UNLOADED, _STOPPED),
+    Mode.AHEAD: (Guard("touchdown", touchdown), _UNLOADED, _STOPPED),
     Mode.DOUBLE: (
-        Guard("liftoff", liftoff, (0,), 0, chain=True),
-        Guard("liftoff", liftoff, (1,), 1, chain=True),
+        Guard("liftoff", liftoff, (_A,), chain=True),  # the trailing leg: the step goes on
+        Guard("leading_liftoff", liftoff, (_B,), chain=True),  # the leading leg lets go
         _STOPPED,
     ),
 }
 TRANSITIONS = {
-    (Mode.LEFT_BEHIND, "midstance"): Transition(Mode.LEFT_AHEAD),
-    (Mode.RIGHT_BEHIND, "midstance"): Transition(Mode.RIGHT_AHEAD),
-    (Mode.LEFT_AHEAD, "touchdown"): Transition(Mode.DOUBLE, reset_touchdown, (State.D_R,)),
-    (Mode.RIGHT_AHEAD, "touchdown"): Transition(Mode.DOUBLE, reset_touchdown, (State.D_L,)),
-    (Mode.DOUBLE, ("liftoff", 0)): Transition(Mode.RIGHT_BEHIND),
-    (Mode.DOUBLE, ("liftoff", 1)): Transition(Mode.LEFT_BEHIND),
+    (Mode.BEHIND, "midstance"): Transition(Mode.AHEAD),
+    (Mode.AHEAD, "touchdown"): Transition(Mode.DOUBLE, reset_touchdown, (State.D_B,)),
+    (Mode.DOUBLE, "liftoff"): Transition(Mode.BEHIND, reset_swap, (State.D_A, State.D_B), ()),
+    (Mode.DOUBLE, "leading_liftoff"): Transition(Mode.AHEAD),
 }
 
 
 def _lift(z, params):
-    """The state just after a left midstance (mass over the left foot) with ``z = (Y, VX,
-    VY)``; the right leg swings, its ``D_R`` is set at its touchdown."""
-    y = np.array([0.0, float(z[0]), float(z[1]), float(z[2]), 0.0, 0.0])
-    return 0.0, y, Mode.LEFT_AHEAD
+    """The state just after a midstance (mass over the stance foot) with ``z = (Y, VX,
+    VY)``; the swing leg's ``D_B`` is 0 until its touchdown."""
+    y = np.array([float(z[0]), float(z[1]), float(z[2]), 0.0, 0.0, 0.0])
+    return 0.0, y, Mode.AHEAD
 
 
 _COORDS = ("Y", "VX", "VY")
 SECTIONS = {
-    # the step map: a left midstance to the next midstance, the right leg's; the model is
-    # left-right symmetric, so one step maps the same coordinates
+    # the step map: one midstance to the next
     "midstance": EventSection("midstance", "midstance", _COORDS, _lift),
-    # the stride map: two steps, left midstance to left midstance (at a symmetric gait its
-    # multipliers are the squares of the step map's)
+    # the stride map: two steps (at a symmetric gait its multipliers are the squares of the
+    # step map's)
     "stride": EventSection("stride", "midstance", _COORDS, _lift, count=2),
 }
-STRIDE_EVENT = "touchdown"
-STRIDE_LEG = 0
 
 #: The gait at the defaults (midstance, left leg): ``Y`` (m), ``VX`` (m/s), ``VY`` (m/s).
 GAIT_GUESS = (0.9805, 1.148, 0.192)
@@ -271,7 +260,8 @@ def start(params):
 
 def measures(result):
     """Step time (s), step length (m), speed (m/s) and double-support fraction of the last
-    step (between the last two touchdowns)."""
+    step (between the last two touchdowns; the feet land ``L0 cos(alpha0)`` ahead of the
+    mass, so the step length is the mass's advance)."""
     ev = [e for e in result.events if e.name == "touchdown"]
     if len(ev) < 2:
         return {}

@@ -171,10 +171,11 @@ def _independent_step(params, z: np.ndarray, *, rtol: float = 1e-11) -> tuple[fl
         t, y = float(sol.t_events[i][0]), sol.y_events[i][0].copy()
         tr = mod.TRANSITIONS.get((mode, g.key)) or mod.TRANSITIONS[(mode, g.name)]
         if tr.reset is not None:
-            y[list(tr.slots)] = tr.reset(t, y, pv, *(tr.args or g.args))
+            args = g.args if tr.args is None else tr.args
+            y[list(tr.slots)] = tr.reset(t, y, pv, *args)
         mode = tr.next_mode
         if g.name == "midstance":
-            return t, y[[1, 2, 3]]
+            return t, y[[mod.State.Y, mod.State.VX, mod.State.VY]]
     raise AssertionError("no midstance within ten events")
 
 
@@ -186,8 +187,9 @@ def test_simulate_the_example():
     # every step: touchdown of the swing leg, lift-off of the trailing leg, midstance
     assert names[: 3 * (len(names) // 3)] == ["touchdown", "liftoff", "midstance"] * (
         len(names) // 3)  # fmt: skip
-    legs = [e["leg"] for e in s["events"] if e["name"] == "touchdown"]
-    assert legs == [1, 0] * (len(legs) // 2) + [1] * (len(legs) % 2)  # the legs alternate
+    # ... through the modes of the model's transition table
+    modes = {(e["mode_before"], e["mode_after"]) for e in s["events"]}
+    assert modes == {("AHEAD", "DOUBLE"), ("DOUBLE", "BEHIND"), ("BEHIND", "AHEAD")}
     # the first step from the default start against the independent integration (the
     # reference engine at rtol 1e-10, solve_ivp's DOP853 at 1e-11): measured 3e-12 s apart;
     # 1e-9 s is a hundred times the integrators' tolerance on a 0.45 s step
@@ -350,6 +352,24 @@ def test_orbit_of_the_example():
     # fd, saltation and shooting differentiate one map (the walker's measured agreement
     # is ~2e-8); 1e-6
     assert out["method_agreement"] < 1e-6
+
+
+@pytest.mark.slow
+def test_step_and_stride_maps_of_the_example():
+    # two sections of one gait: the stride map is the step map applied twice, so at the
+    # symmetric gait its multipliers are the squares of the step map's (measured 3e-9
+    # apart, the finite differences' own spread ~1e-8); 1e-6
+    step = _json(run("orbit", "--model", EXAMPLE, "--engine", "reference", "--json"))
+    stride = _json(run("orbit", "--model", EXAMPLE, "--engine", "reference", "--section",
+                       "stride", "--json"))  # fmt: skip
+    mu_step, mu_stride = _check_orbit_json(step), _check_orbit_json(stride)
+    assert pairing_distance(mu_stride, mu_step**2) < 1e-6
+    assert abs(stride["period"] - 2 * step["period"]) < 1e-9  # return times, s
+    assert np.allclose(stride["section"]["fixed_point"], step["section"]["fixed_point"],
+                       rtol=0, atol=1e-8)  # one gait: the Newton tolerance  # fmt: skip
+    # all three methods ran on both maps
+    for out in (step, stride):
+        assert all(m["status"] == "success" for m in out["methods"].values())
 
 
 @pytest.mark.slow
