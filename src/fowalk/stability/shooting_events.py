@@ -39,12 +39,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from fowalk.maps.returnmap import mode_after, mode_before
 from fowalk.stability.casadi_model import (
     event_of,
     flow_expr,
     guard_expr,
-    mode_after,
-    mode_before,
     reset_expr,
 )
 from fowalk.stability.orbits import Orbit
@@ -202,7 +201,7 @@ class EventShootingProblem(ShootingProblem):
 
     def residual_expr(self, W):
         """All residuals stacked (``n_unknowns`` entries), event conditions scaled as in
-        :meth:`ShootingProblem.residual_expr`."""
+        :meth:`fowalk.stability.shooting.ShootingProblem.residual_expr`."""
         scale = self._event_scales()
         starts, t, h, ends = self._ends(W)
         n = self.n_seg
