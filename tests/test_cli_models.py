@@ -383,3 +383,16 @@ def test_orbit_of_the_simplest_walker():
     assert pairing_distance(top, np.array([-0.191 + 0.556j, -0.191 - 0.556j])) < 3e-3
     assert out["stable"] is True
     assert out["method_agreement"] < 1e-6
+
+
+@pytest.mark.slow
+def test_basin_of_the_example(tmp_path):
+    out = _json(run("basin", "--model", EXAMPLE, "--axes", "VX,VY", "--grid", "3", "--strides",
+                    "80", "--backend", "serial", "--engine", "reference", "--out",
+                    str(tmp_path / "b.nc"), "--json"))  # fmt: skip
+    assert out["complete"] and out["axes"] == ["VX", "VY"] and out["preset"] == "damped-slip"
+    assert sum(out["fractions"].values()) == pytest.approx(1.0, abs=1e-12)
+    # the middle cell is the fixed point: it converges (80 steps at |lambda| 0.887 shrink a
+    # start error by 7e-5, below the sweep's 1e-3)
+    assert out["fraction_converged"] >= 1 / 9
+    assert out["fractions"]["undecided"] == 0.0
