@@ -247,6 +247,23 @@ def test_bad_model_files(tmp_path, capsys):
                              "--json"]))  # fmt: skip
     assert "flow" in err and "entries" in err
 
+    # equations that do not compile for numba (the compiled engine): a Python builtin
+    # numba cannot type; the reference engine runs them (plain Python)
+    untyped = tmp_path / "untyped.py"
+    untyped.write_text(
+        Path(tmp_path / "full.py")
+        .read_text()
+        .replace(
+            "-p[P.omega] * p[P.omega] * y[State.X]",
+            "-p[P.omega] * (0.0 * id(p) + 1.0) * y[State.X]",
+        )
+    )
+    err = _err(capsys, main(["simulate", "--model", str(untyped), "--duration", "1", "--json"]))
+    assert "does not compile for numba" in err and "flow" in err
+    assert main(["simulate", "--model", str(untyped), "--engine", "reference", "--duration",
+                 "1", "--json"]) == 0  # fmt: skip
+    assert json.loads(capsys.readouterr().out)["outcome"] == "ok"
+
 
 def test_bad_preset_and_parameters(tmp_path, capsys):
     f = oscillator(tmp_path / "osc.py")
@@ -260,6 +277,15 @@ def test_bad_preset_and_parameters(tmp_path, capsys):
     assert "slope_rad = nan is not a finite number" in err
     err = _err(capsys, main(["params", "--preset", "rimless-wheel", "--set", "n_spokes=8.5"]))
     assert "n_spokes = '8.5' is not an integer" in err
+    # an integer field reads an integer from text and from a file; a float field a float
+    assert main(["params", "--preset", "rimless-wheel", "--set", "n_spokes=10", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["n_spokes"] == 10
+    toml = tmp_path / "p.toml"
+    toml.write_text("n_spokes = 12\nleg_length_m = 2\n")
+    assert main(["params", "--preset", "rimless-wheel", "--params", str(toml), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert (d["n_spokes"], d["leg_length_m"]) == (12, 2.0)
+    assert isinstance(d["n_spokes"], int) and isinstance(d["leg_length_m"], float)
     err = _err(capsys, main(["params", "--model", "no-such-model"]))
     assert "no-such-model" in err and "rimless-wheel" in err
 
