@@ -26,8 +26,8 @@ balancing the dampers' loss selects one speed. The conservative SLIP has a famil
 one per energy, hence a multiplier 1 along the family; here the gait is isolated, so its
 fixed point is a clean Newton target and all its multipliers say something. The damping
 (30 N s/m, a damping ratio of 1.4 % of the leg's mass-spring) and the slope (0.01 rad) are
-this example's choice: at them the gait is stable and walks at 1.2 m/s, the speed of
-Geyer et al.'s walking gaits.
+this example's choice: small enough that the gait stays near the conservative SLIP's, and
+at them it is stable and walks at 1.2 m/s.
 
 Coordinates: the slope's frame (``x`` along the slope, downhill; ``y`` normal to it; gravity
 ``(g sin(gamma), -g cos(gamma))``). The legs are labelled by role, not by side, as in the

@@ -62,8 +62,9 @@ def _event_modes(model, e) -> tuple[int, int]:
 
 
 def run_summary(sel: Selection, res) -> dict:
-    """What every model's run reports: model, preset, engine, outcome and message, the
-    event log (time s, name, leg, modes before and after) and the model's ``measures``."""
+    """What every model's run reports: model, preset, engine, outcome (also as ``status``,
+    the key of the walker's summary) and message, the event log (time s, name, leg, mode
+    names before and after) and the model's ``measures``."""
     events = []
     for e in res.events:
         before, after = _event_modes(sel.model, e)
@@ -214,8 +215,9 @@ def field_rows(p) -> list[dict]:
     rows = []
     for f in dataclasses.fields(p):
         md = f.metadata
+        default = None if f.default is dataclasses.MISSING else f.default
         rows.append({"name": f.name, "value": getattr(p, f.name), "unit": md.get("unit", ""),
-                     "valid": _kind(md), "default": f.default, "source": md.get("source", ""),
+                     "valid": _kind(md), "default": default, "source": md.get("source", ""),
                      "doc": md.get("doc", "")})  # fmt: skip
     return rows
 
