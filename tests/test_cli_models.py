@@ -212,8 +212,27 @@ def test_walker_only_commands_refuse_other_models(capsys):
     assert "walker model only" in err and "rimless-wheel" in err
     err = _err(capsys, main(["simulate", "--preset", "rimless-wheel", "--from-midstride"]))
     assert "--from-midstride" in err
-    err = _err(capsys, main(["simulate", "--model", EXAMPLE, "--out", "x.npz"]))
-    assert "--out" in err
+    err = _err(capsys, main(["simulate", "--model", EXAMPLE, "--fig", "x.png"]))
+    assert "--fig" in err
+
+
+def test_run_file_of_another_model(tmp_path, capsys):
+    # a built-in model's run is saved and loads back; its figure is the walker's only
+    f = tmp_path / "run.npz"
+    assert main(["simulate", "--preset", "rimless-wheel", "--engine", "reference",
+                 "--duration", "3", "--out", str(f), "--json"]) == 0  # fmt: skip
+    s = json.loads(capsys.readouterr().out)
+    assert s["out"] == str(f) and f.is_file()
+    from fowalk.sim.runfile import load_run
+
+    r = load_run(f)
+    assert r.model.name == "rimless-wheel"
+    assert [e.t for e in r.events] == [e["t"] for e in s["events"]]  # the same run
+    err = _err(capsys, main(["plot", str(f)]))
+    assert "walker model only" in err and "rimless-wheel" in err
+    # a model from a file has no name to load its run by: refused before the run
+    err = _err(capsys, main(["simulate", "--model", EXAMPLE, "--out", str(tmp_path / "x.npz")]))
+    assert "--out" in err and "entry point" in err
 
 
 # ---------------------------------------------------------------------------------------

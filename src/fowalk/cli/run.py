@@ -159,17 +159,38 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def _simulate_model(sel: Selection, args: argparse.Namespace) -> int:
     """``fowalk simulate`` of a model other than the walker: the summary of
-    :func:`run_summary` (the run file and the figure are the walker's)."""
-    for flag, value in (("--out", args.out), ("--fig", args.fig)):
-        if value:
-            raise UnsupportedModel(
-                f"{flag} (the run file and the figure of fowalk simulate) is for the walker "
-                f"model only; model {sel.model.name!r} prints its summary (--json)"
-            )
-    s = run_summary(sel, _run(sel, args))
-    if not emit(s, args):
+    :func:`run_summary`, and the run file if asked (the figure is the walker's)."""
+    from fowalk.model import registry
+    from fowalk.sim.runfile import save_run
+
+    if args.fig:
+        raise UnsupportedModel(
+            f"--fig (the figure of fowalk simulate) is for the walker model only; model "
+            f"{sel.model.name!r} prints its summary (--json) and saves its run (--out)"
+        )
+    if args.out and sel.model.name not in registry.available():
+        # a run file names its model, and a model from a file has no name to load it by
+        raise UnsupportedModel(
+            f"--out: a run file records its model by name, and model {sel.model.name!r} "
+            f"is loaded from the file {args.model!r}; install it as an entry point "
+            f"(docs/models.md) to save its runs"
+        )
+    res = _run(sel, args)
+    s = run_summary(sel, res)
+    if args.out:
+        save_run(args.out, res, summary=s)
+        s["out"] = str(args.out)
+    if not emit(s, _no_out(args)):
         _print_model_summary(s)
+        if args.out:
+            print(f"  saved run          {args.out}")
     return 0
+
+
+def _no_out(args: argparse.Namespace) -> argparse.Namespace:
+    """``args`` without ``--out``: :func:`emit` would write the JSON there, and the run
+    file is already written."""
+    return argparse.Namespace(**{**vars(args), "out": None})
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -189,6 +210,13 @@ def cmd_plot(args: argparse.Namespace) -> int:
         res = load_run(args.run)
     except (FileNotFoundError, ValueError) as exc:
         raise UsageError(str(exc)) from None
+    from fowalk.model.params import WalkerParams
+
+    if not isinstance(res.params, WalkerParams):
+        raise UnsupportedModel(
+            f"fowalk plot draws runs of the walker model only; {args.run!r} is a run of model "
+            f"{res.model.name!r} (fowalk simulate --json prints its events and measures)"
+        )
     out = args.out or str(Path(args.run).with_suffix(".png"))
     print(plot_run(res, out))
     return 0
