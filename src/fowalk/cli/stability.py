@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from fowalk.cli.common import UsageError, add_param_args, emit, fmt, params_from_args
+from fowalk.model.registry import model_of
 from fowalk.sim.api import ENGINES
 
 _EMPTY = {"multipliers": None, "max_modulus": None, "stable": None, "method_agreement": None}
@@ -28,6 +29,11 @@ def _find(p, *, engine: str, kind: str | None = None):
         return None, _no_orbit(str(exc))
 
 
+def has_feedback(params) -> bool:
+    """Whether the model of ``params`` has a feedback law that ``--fp off`` freezes."""
+    return callable(getattr(model_of(params).module, "freeze", None))
+
+
 def _orbit_report(orbit, *, fp: str, engine: str) -> tuple[dict, object]:
     """The multipliers of every method at ``orbit`` and their agreement
     (:func:`fowalk.stability.method_agreement`), as a JSON-able dict.
@@ -48,6 +54,9 @@ def _orbit_report(orbit, *, fp: str, engine: str) -> tuple[dict, object]:
     else:
         out.update({**_EMPTY, "fd_status": f.status.value, "fd_message": f.message})
     out["fp"] = fp
+    if not has_feedback(orbit.params):
+        # nothing to switch on or off: the map is the model's own
+        out["fp"], out["feedback"] = "n/a", None
     out.update(agr.to_dict())
     return out, (f if f.ok else None)
 
@@ -57,6 +66,9 @@ def cmd_orbit(args: argparse.Namespace) -> int:
     from fowalk.maps.section import make_section, valid_sections
 
     p = params_from_args(args)
+    if args.fp == "off" and not has_feedback(p):
+        raise UsageError(f"--fp off: model {model_of(p).name!r} has no feedback to switch off "
+                         f"(it declares no freeze(); docs/models.md)")  # fmt: skip
     valid = valid_sections(p)  # the model's sections that these parameters allow
     kind = args.section or (valid[0] if valid else None)
     if kind not in valid:
@@ -73,7 +85,8 @@ def cmd_orbit(args: argparse.Namespace) -> int:
     out["preset"] = args.preset
     if emit(out, args):
         return 0
-    print(f"fowalk orbit: preset {args.preset}, foot-placement feedback {args.fp}")
+    fb = f"foot-placement feedback {args.fp}" if has_feedback(p) else "no feedback to switch"
+    print(f"fowalk orbit: preset {args.preset}, {fb}")
     if not out["converged"]:
         print(f"  no periodic orbit: {out['message']}")
         return 0

@@ -132,7 +132,9 @@ def _lift(z, params):
     return 0.0, np.array([params.slope_rad - a, float(z[0]), 0.0]), Mode.ROLL
 
 
-SECTIONS = {"heel_strike": EventSection("heel_strike", "heel_strike", ("OMEGA",), _lift)}
+SECTIONS = {
+    "heel_strike": EventSection("heel_strike", "heel_strike", ("OMEGA",), _lift, units=("rad/s",))
+}
 
 
 def start(params):
