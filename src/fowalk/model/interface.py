@@ -77,7 +77,10 @@ from typing import Any
 
 import numpy as _np
 
-from fowalk.model.params import ParameterError, Range
+# The math names of the single-source style (numpy defaults, rebound per backend) are
+# defined once, in the walker's equations, which are written in this style too.
+from fowalk.model.equations import asin, atan2, cos, floor, fmax, fmin, sin, sqrt, where
+from fowalk.model.params import ParameterError, Range, describe_fields, validate_field
 
 __all__ = [
     "HOOKS",
@@ -90,23 +93,21 @@ __all__ = [
     "ModelParams",
     "StrobeSection",
     "Transition",
+    "asin",
+    "atan2",
     "choice",
+    "cos",
     "flag",
+    "floor",
+    "fmax",
+    "fmin",
     "load_model",
     "param",
     "param_index",
+    "sin",
+    "sqrt",
+    "where",
 ]
-
-# Math names of the single-source style (numpy defaults; rebound per backend).
-sin = _np.sin
-cos = _np.cos
-sqrt = _np.sqrt
-atan2 = _np.arctan2
-asin = _np.arcsin
-floor = _np.floor
-where = _np.where
-fmin = _np.minimum
-fmax = _np.maximum
 
 
 class ModelError(ValueError):
@@ -149,20 +150,6 @@ def flag(default: bool, *, doc: str, source: str = "") -> Any:
     return field(default=default, metadata={"bool": True, "doc": doc, "source": source})
 
 
-def _check_field(f: dataclasses.Field, value: Any) -> None:
-    md = f.metadata
-    if "choices" in md:
-        if value not in md["choices"]:
-            raise ParameterError(
-                f"{f.name} = {value!r} is not valid; choose one of: {', '.join(md['choices'])}"
-            )
-    elif md.get("bool"):
-        if not isinstance(value, bool | _np.bool_):
-            raise ParameterError(f"{f.name} = {value!r} is not valid; expected true or false")
-    elif "valid" in md:
-        md["valid"].check(f.name, value)
-
-
 @dataclass(frozen=True)
 class ModelParams:
     """Base of a model's frozen parameter dataclass.
@@ -175,7 +162,7 @@ class ModelParams:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            _check_field(f, getattr(self, f.name))
+            validate_field(f, getattr(self, f.name))
         self.check()
 
     def check(self) -> None:
@@ -184,17 +171,7 @@ class ModelParams:
     @classmethod
     def describe(cls) -> list[tuple[str, str, str, str]]:
         """Rows ``(name, unit, valid range or choices, description)`` for every field."""
-        rows = []
-        for f in dataclasses.fields(cls):
-            md = f.metadata
-            if "choices" in md:
-                rng = " | ".join(md["choices"])
-            elif md.get("bool"):
-                rng = "true | false"
-            else:
-                rng = str(md["valid"])
-            rows.append((f.name, md.get("unit", ""), rng, md.get("doc", "")))
-        return rows
+        return describe_fields(cls)
 
     def to_dict(self) -> dict[str, Any]:
         """All fields as plain JSON-serialisable values."""

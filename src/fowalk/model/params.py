@@ -236,7 +236,7 @@ class WalkerParams:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            _validate(f, getattr(self, f.name))
+            validate_field(f, getattr(self, f.name))
         if self.retraction_stitch_phase <= self.retraction_start_phase:
             raise ParameterError(
                 f"retraction_stitch_phase = {self.retraction_stitch_phase} must be greater than "
@@ -275,17 +275,7 @@ class WalkerParams:
     @classmethod
     def describe(cls) -> list[tuple[str, str, str, str]]:
         """Rows ``(name, unit, valid range or choices, description)`` for every field."""
-        rows = []
-        for f in dataclasses.fields(cls):
-            md = f.metadata
-            if "choices" in md:
-                rng = " | ".join(md["choices"])
-            elif md.get("bool"):
-                rng = "true | false"
-            else:
-                rng = str(md["valid"])
-            rows.append((f.name, md.get("unit", ""), rng, md["doc"]))
-        return rows
+        return describe_fields(cls)
 
     def to_dict(self) -> dict[str, Any]:
         """All fields as plain JSON-serialisable values."""
@@ -301,7 +291,26 @@ class WalkerParams:
         return self.mass_kg * self.gravity_mps2
 
 
-def _validate(f: dataclasses.Field, value: Any) -> None:
+def describe_fields(cls: type) -> list[tuple[str, str, str, str]]:
+    """Rows ``(name, unit, valid range or choices, description)`` for every field of the
+    parameter dataclass ``cls`` (fields declared with their metadata: ``valid``, ``choices``
+    or ``bool``, ``unit``, ``doc``)."""
+    rows = []
+    for f in dataclasses.fields(cls):
+        md = f.metadata
+        if "choices" in md:
+            rng = " | ".join(md["choices"])
+        elif md.get("bool"):
+            rng = "true | false"
+        else:
+            rng = str(md["valid"])
+        rows.append((f.name, md.get("unit", ""), rng, md.get("doc", "")))
+    return rows
+
+
+def validate_field(f: dataclasses.Field, value: Any) -> None:
+    """Raise :class:`ParameterError` (naming field, value and valid range or choices) if
+    ``value`` is not valid for the parameter field ``f``."""
     md = f.metadata
     if "choices" in md:
         if value not in md["choices"]:
@@ -313,7 +322,8 @@ def _validate(f: dataclasses.Field, value: Any) -> None:
         if not isinstance(value, bool | np.bool_):
             raise ParameterError(f"{f.name} = {value!r} is not valid; expected true or false")
         return
-    md["valid"].check(f.name, value)
+    if "valid" in md:
+        md["valid"].check(f.name, value)
 
 
 # ---------------------------------------------------------------------------------------
