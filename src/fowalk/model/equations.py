@@ -22,20 +22,10 @@ from __future__ import annotations
 
 import enum
 
-import numpy as _np
-
+# The math names, rebound by fowalk.model.backend (defaults: numpy, which also works on
+# floats), as every model module takes them.
+from fowalk.model.mathnames import asin, atan2, cos, floor, fmax, fmin, sin, sqrt, where  # noqa: F401
 from fowalk.model.params import P
-
-# Math names rebound by fowalk.model.backend (defaults: numpy, which also works on floats).
-sin = _np.sin
-cos = _np.cos
-sqrt = _np.sqrt
-atan2 = _np.arctan2
-asin = _np.arcsin
-floor = _np.floor
-where = _np.where
-fmin = _np.minimum
-fmax = _np.maximum
 
 
 class S(enum.IntEnum):

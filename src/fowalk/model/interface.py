@@ -77,9 +77,7 @@ from typing import Any
 
 import numpy as _np
 
-# The math names of the single-source style (numpy defaults, rebound per backend) are
-# defined once, in the walker's equations, which are written in this style too.
-from fowalk.model.equations import asin, atan2, cos, floor, fmax, fmin, sin, sqrt, where
+from fowalk.model.mathnames import asin, atan2, cos, floor, fmax, fmin, sin, sqrt, where
 from fowalk.model.params import ParameterError, Range, describe_fields, validate_field
 
 __all__ = [
