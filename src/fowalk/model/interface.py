@@ -253,7 +253,13 @@ class Guard:
     armed : callable, optional
         ``armed(t, y, p, *args) -> float``: the guard is watched only while this is > 0.5
         (a foot that must swing forward before it can land; scuffing at mid-swing does
-        not count). ``None``: always armed.
+        not count). ``None``: always armed. Both engines evaluate it at the start of each
+        integration segment and, while it is off, at every accepted step end, so it may
+        depend on the state: the guard is watched from the first step end at which it is
+        on (its value there is the previous value of the crossing test), and a guard that
+        arms already on or below zero fires at once, there. It turns off only at the start
+        of a segment (a breakpoint of ``next_break`` or an event); an arming that turns on
+        or off at a known time (the walker's) is best made exact by a breakpoint there.
     """
 
     name: str

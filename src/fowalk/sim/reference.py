@@ -12,6 +12,11 @@ The integrator is stepped by hand (``scipy.integrate.DOP853``, the stepper behin
 * after each step every active guard is checked at the step ends and at interior points
   of the dense output (several sign changes within one step are not missed); the first
   crossing is located with ``scipy.optimize.brentq`` on the dense output to ``1e-13`` s;
+* a guard with an arming condition is watched while it is armed: the arming is evaluated
+  at the start of each segment and, for the guards disarmed there, again at every
+  accepted step end (an arming that depends on the state turns on between breakpoints); a
+  guard that arms is watched from that step end on, one that arms already on or below
+  zero fires at once (its zero was crossed while it was disarmed);
 * guards crossing within ``EVENT_TIME_TOL`` of each other are simultaneous and are applied
   in one go; after a reset a unilateral-force guard that is already clearly negative fires
   at once, one that sits on zero is not re-triggered (it must become positive first);
@@ -239,6 +244,34 @@ class ReferenceRun:
         """The guards armed at ``(t, y)``: those checked along the next segment."""
         return [g for g in guards if self.b.guard_armed(g, t, y, self.p)]
 
+    def arming_at_step(self, t: float, y: np.ndarray, guards: list[int], armed: list[int],
+                       g_prev: dict) -> list[tuple[int, float]]:  # fmt: skip
+        """Arm the disarmed guards of the segment whose arming holds at the step end
+        ``(t, y)``: each joins ``armed`` (in declaration order) with its value here as the
+        previous value of the crossing test, so it is watched from this step on; returns
+        those already on or below zero, which fire at once.
+
+        Only guards with an arming condition can be disarmed, and the caller calls this
+        only while one is (a mode without them, or with all of them armed, costs
+        nothing). An arming that changes only at breakpoints (the walker's) is constant
+        inside a segment, so this finds nothing there. A guard that arms on or below zero
+        follows the arming-edge rule of :meth:`arming_edges`: its zero was crossed while
+        it was disarmed, so it fires at once, at this step end; the arming is seen only at
+        accepted step ends, so that time is up to one step after the arming itself.
+        """
+        below = []
+        b = self.b
+        newly = [g for g in guards if g not in g_prev and b.guard_armed(g, t, y, self.p)]
+        for g in newly:
+            self.was_armed[g] = True  # watched from here: no arming edge at the next segment
+            gv = self.guard(g, t, y)
+            g_prev[g] = gv
+            if gv <= 0.0:
+                below.append((g, gv))
+        if newly:
+            armed[:] = [g for g in guards if g in g_prev]
+        return below
+
     def locate(self, guards: list[int], g_prev: dict, sol: Any, t_old: float,
                t_new: float) -> list[tuple[int, float]]:  # fmt: skip
         """Guards crossing (positive -> non-positive) in ``(t_old, t_new]``, sorted by time.
@@ -355,6 +388,7 @@ class ReferenceRun:
                         max_step=self.max_step, first_step=fs)  # fmt: skip
         armed = self.armed_guards(t, y, guards)
         g_prev = {g: self.guard(g, t, y) for g in armed}
+        waiting = len(guards) - len(armed)  # disarmed guards, re-armed at step ends
         while True:
             msg = solver.step()
             self.n_steps += 1
@@ -383,6 +417,12 @@ class ReferenceRun:
                 return True
             for g in armed:
                 g_prev[g] = self.guard(g, t_new, solver.y)
+            if waiting:
+                below = self.arming_at_step(t_new, solver.y, guards, armed, g_prev)
+                waiting = len(guards) - len(armed)
+                if below:
+                    self.t = t_new
+                    return self.handle_events(t_new, solver.y.copy(), below)
 
     def run(self, max_strides: int | None = None, *, bar: Any = None) -> None:
         """Run from ``t0`` to ``t_end``, or to the end of stride ``max_strides``, or to the

@@ -12,11 +12,12 @@ id, the transition table ``TR_NEXT``/``TR_RESET[variant, mode, gid]``.
 The kernels mirror the reference engine (:class:`fowalk.sim.reference.ReferenceRun`) helper
 for helper: ``_k_record`` is ``ReferenceRun.record``, ``_k_record_grid`` is
 ``record_grid``, ``_k_arming_edges`` is ``arming_edges``, ``_k_armed_guards`` is
-``armed_guards``, ``_k_locate`` is ``locate``, ``_k_chained`` is ``chained``,
-``_k_apply_reset`` is ``apply_reset``, ``_k_zeno_window`` is ``zeno_window``,
-``_k_switch_energy`` is ``switch_energy``; the two blocks of ``_k_run`` marked so are
-``integrate_segment`` and ``handle_events``. What only the kernel has: the integrator (a
-port of scipy's DOP853 and brentq) and the cubic Hermite screen of the guard check points.
+``armed_guards``, ``_k_arming_at_step`` is ``arming_at_step``, ``_k_locate`` is
+``locate``, ``_k_chained`` is ``chained``, ``_k_apply_reset`` is ``apply_reset``,
+``_k_zeno_window`` is ``zeno_window``, ``_k_switch_energy`` is ``switch_energy``; the two
+blocks of ``_k_run`` marked so are ``integrate_segment`` and ``handle_events``. What only
+the kernel has: the integrator (a port of scipy's DOP853 and brentq) and the cubic Hermite
+screen of the guard check points.
 
 The compiled code of a model is cached on disk (:func:`fowalk.model.backend.numba_caching`)
 in the model's own directory under one keyed by a hash of every module of fowalk
@@ -495,6 +496,52 @@ def _k_armed_guards(t, y, p, variant, mode, a_gid, a_leg, a_kind):
     return n_a
 
 
+def _k_arming_at_step(t, y, p, variant, mode, n_a, a_gid, a_leg, a_kind, g_prev, was_armed,
+                      pc, pl, pk, pv):  # fmt: skip
+    """Arm the disarmed guards of ``mode`` whose arming holds at the step end ``(t, y)``
+    (``ReferenceRun.arming_at_step``): each is inserted into the armed lists ``a_gid``,
+    ``a_leg``, ``a_kind`` (kept in declaration order) with its value here in ``g_prev``, so
+    it is watched from this step on; those already on or below zero go into the pending
+    lists and fire at once (the arming-edge rule of ``_k_arming_edges``: the zero was
+    crossed while disarmed; the located time is this step end, up to one step after the
+    arming itself, which is seen only at accepted step ends). Returns the new number of
+    armed guards and the number pending.
+
+    The armed list is a subsequence of the mode's guards in declaration order, so one pass
+    over the mode's guards with a cursor ``pos`` into it finds the disarmed ones (only
+    guards with an arming condition can be).
+    """
+    n_p = 0
+    pos = 0
+    for i in range(G_N[variant, mode]):
+        g = G_ID[variant, mode, i]
+        if pos < n_a and a_gid[pos] == g:
+            pos += 1
+            continue
+        if not guard_armed(g, t, y, p):
+            continue
+        was_armed[g] = 1  # watched from here: no arming edge at the next segment start
+        gv = guard_value(g, t, y, p, mode)
+        for k in range(n_a, pos, -1):
+            a_gid[k] = a_gid[k - 1]
+            a_leg[k] = a_leg[k - 1]
+            a_kind[k] = a_kind[k - 1]
+            g_prev[k] = g_prev[k - 1]
+        a_gid[pos] = g
+        a_leg[pos] = G_LEG[variant, mode, i]
+        a_kind[pos] = G_KIND[variant, mode, i]
+        g_prev[pos] = gv
+        n_a += 1
+        pos += 1
+        if gv <= 0.0:
+            pc[n_p] = g
+            pl[n_p] = G_LEG[variant, mode, i]
+            pk[n_p] = G_KIND[variant, mode, i]
+            pv[n_p] = gv
+            n_p += 1
+    return n_a, n_p
+
+
 def _k_suspect(n_a, g_prev, gk):
     """Whether the Hermite screen of a step's check points calls for the dense output: a
     sign change at a check point, or an interior value below both end values."""
@@ -689,6 +736,7 @@ def _k_run(p, breaks, y0, mode0, t0, t_end, rtol, atol, max_step, sample_dt, max
                 h_abs = min(first_step, tb - t)
             n_a = _k_armed_guards(t, y, p, variant, mode, a_code, a_leg, a_kind)
             guard_values(t, y, p, mode, n_a, a_code, g_prev)
+            n_wait = G_N[variant, mode] - n_a  # disarmed guards, re-armed at step ends
             seg_t = t
             while True:
                 ok, t_new, h_next = _k_step(seg_t, y, f, h_abs, tb, rtol, atol, max_step, p,
@@ -768,6 +816,16 @@ def _k_run(p, breaks, y0, mode0, t0, t_end, rtol, atol, max_step, sample_dt, max
                     break
                 for j in range(n_a):
                     g_prev[j] = gk[4, j]  # = guard(t_new, y_new), evaluated above
+                if n_wait > 0:
+                    n_a, n_p = _k_arming_at_step(t_new, y, p, variant, mode, n_a, a_code,
+                                                 a_leg, a_kind, g_prev, was_armed, pc, pl,
+                                                 pk, pv)  # fmt: skip
+                    n_wait = G_N[variant, mode] - n_a
+                    if n_p > 0:  # armed on or below zero: fire at once at the step end
+                        te = t_new
+                        for i in range(n):
+                            yy[i] = y[i]
+                        break
             if status != ST_OK:
                 finished_loop = False
                 break
@@ -918,6 +976,7 @@ _KERNEL_NAMES = (
     "_k_record_grid",
     "_k_arming_edges",
     "_k_armed_guards",
+    "_k_arming_at_step",
     "_k_suspect",
     "_k_locate",
     "_k_apply_reset",
