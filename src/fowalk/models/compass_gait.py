@@ -168,18 +168,6 @@ def swing_foot_ahead(t, y, p):
     return where(ahead > 0.0, where(above > 0.0, 1.0, 0.0), 0.0)
 
 
-#: Interval (s) at which a disarmed heel-strike guard is checked again.
-ARM_CHECK = 0.01
-
-
-def next_break(t, y, p, mode, breaks):
-    """The end of the integration segment: ``ARM_CHECK`` ahead while the heel-strike guard
-    is disarmed, none once it is armed (the engines evaluate arming at the start of each
-    segment; see :func:`fowalk.models.simplest_walker.next_break`). On the 3-degree gait
-    the foot is in front from 0.30 s, the strike is at 0.73 s."""
-    return where(swing_foot_ahead(t, y, p) > 0.5, math.inf, t + ARM_CHECK)
-
-
 def hip_height(t, y, p):
     """Height of the hip above the slope (m): zero when the biped lies on it."""
     return (p[P.a_m] + p[P.b_m]) * cos(y[State.STANCE] - p[P.slope_rad])

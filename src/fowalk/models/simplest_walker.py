@@ -31,8 +31,8 @@ phi) > 0``). That excludes the start of the step (the guard is zero there) and t
 on the short-period gait the swing foot passes the stance foot while it dips below the slope
 and rises in front of it only later, so "ahead" alone is not enough. With this rule a step of
 the long-period gait at ``gamma = 0.009`` lasts 3.88 (a step ending at the scuffing zero
-would last about 1.8); :func:`next_break` makes the engines check a disarmed guard again
-every ``ARM_CHECK``.
+would last about 1.8). The engines re-evaluate the arming at every integration step, so
+the guard is watched from the first step end at which the foot is in front.
 
 **Impact.**
 The new stance leg is the old swing leg; angular momentum is conserved about the new contact
@@ -150,23 +150,6 @@ def swing_foot_ahead(t, y, p):
     ahead = sin(th - ph) - sin(th)
     above = cos(th) - cos(th - ph)
     return where(ahead > 0.0, where(above > 0.0, 1.0, 0.0), 0.0)
-
-
-#: Interval (``sqrt(l/g)``) at which a disarmed heel-strike guard is checked again.
-ARM_CHECK = 0.05
-
-
-def next_break(t, y, p, mode, breaks):
-    """The end of the integration segment: ``ARM_CHECK`` ahead while the heel-strike guard
-    is disarmed, none once it is armed.
-
-    The engines evaluate a guard's arming at the start of each integration segment, and
-    this arming depends on the state; so the segment ends every ``ARM_CHECK`` until the
-    swing foot is in the air in front. The guard is then watched from at most
-    ``ARM_CHECK`` after that moment, which on the published gaits comes 2.0 (long) and 0.95
-    (short) before the strike.
-    """
-    return where(swing_foot_ahead(t, y, p) > 0.5, math.inf, t + ARM_CHECK)
 
 
 def hip_height(t, y, p):
