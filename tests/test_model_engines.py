@@ -205,3 +205,109 @@ def test_flow_that_numba_cannot_compile_is_a_model_error(tmp_path) -> None:
     assert bind(m, "python").flow(0.0, [0.0], m.preset().vector(), 0) == (1.0,)
     with pytest.raises(ModelError, match=r"toy-bad-flow.*flow \(flow\) does not compile for numba"):
         bind(m, "numba")
+
+
+# ---------------------------------------------------------------------------------------
+# A guard whose arming depends on the state (no breakpoints: one integration segment)
+# ---------------------------------------------------------------------------------------
+_BALL = '''
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from fowalk.model.interface import (EventSection, Guard, ModelParams, Transition, param,
+                                    param_index, where)
+
+NAME = "{name}"
+
+
+@dataclass(frozen=True)
+class Params(ModelParams):
+    gravity: float = param(1.0, unit="m/s^2", range=(0.1, 10.0), doc="gravity")
+    speed: float = param(2.0, unit="m/s", range=(0.0, 10.0), doc="launch speed (upward)")
+
+
+P = param_index(Params)
+
+
+class State(enum.IntEnum):
+    Y = 0
+    VY = 1
+
+
+class Mode(enum.IntEnum):
+    FLIGHT = 0
+
+
+def flow(t, y, p, mode):
+    return (y[State.VY], -p[P.gravity] + 0.0 * y[State.Y])
+
+
+def band(t, y, p):
+    """(y - 0.5)(y - 1): falls through zero at y = 0.5 on the way up (disarmed) and at
+    y = 1 on the way down (armed)."""
+    return (y[State.Y] - 0.5) * (y[State.Y] - 1.0)
+
+
+def falling(t, y, p):
+    return where(y[State.VY] < 0.0, 1.0, 0.0)
+
+
+GUARDS = {{Mode.FLIGHT: (Guard("band", band, armed=falling),)}}
+TRANSITIONS = {{(Mode.FLIGHT, "band"): Transition(Mode.FLIGHT)}}
+
+
+def _lift(z, params):
+    return 0.0, np.array([float(z[0]), float(z[1])]), Mode.FLIGHT
+
+
+SECTIONS = {{"band": EventSection("band", "band", ("Y", "VY"), _lift)}}
+
+
+def start(params):
+    return _lift([0.0, params.speed], params)
+'''
+
+
+@pytest.fixture(scope="module")
+def ball(tmp_path_factory):
+    path = tmp_path_factory.mktemp("ball") / "toy_ball.py"
+    path.write_text(textwrap.dedent(_BALL.format(name="toy-ball")))
+    return get_model(str(path))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("engine", ENGINES)
+def test_state_dependent_arming_turns_on_mid_segment(ball, engine: str) -> None:
+    """A ball thrown up at v0 = 2 m/s (g = 1 m/s^2) with the guard (y - 0.5)(y - 1) armed
+    only while it falls: the guard's zero at y = 0.5 on the way up (t = 2 - sqrt 3) comes
+    before the arming and is ignored; the arming turns on at the apex (t = 2, y = 2, the
+    guard positive) inside the one segment of the run, and the event is the fall through
+    y = 1 at t = 2 + sqrt 2 (y = v0 t - g t^2 / 2)."""
+    r = simulate(ball.preset(), engine=engine, duration=3.6, **TIGHT)
+    assert r.status is Outcome.OK
+    assert [e.name for e in r.events] == ["band"]
+    # s: brentq locates to 1e-13 s on a dense output exact for a parabola up to rounding
+    assert abs(r.events[0].t - (2.0 + math.sqrt(2.0))) < 1e-9
+    # m: the same closed form, y(t) = 1 at the event
+    assert abs(r.events[0].y_before[0] - 1.0) < 1e-9
+
+
+@pytest.mark.slow
+def test_guard_armed_below_zero_fires_at_once_at_the_step_end(ball) -> None:
+    """Launched at sqrt 1.5 m/s the ball peaks at y = 0.75, inside the band, so the guard
+    arms already negative: it fires at once at the end of the step in which the arming is
+    seen (after the apex t = sqrt 1.5 s, at most one step of max_step later), at the same
+    time in both engines."""
+    params = ball.params_cls(speed=math.sqrt(1.5))
+    kw = dict(duration=1.5, max_step=0.02, **TIGHT)
+    runs = [simulate(params, engine=e, **kw) for e in ENGINES]
+    t_apex = math.sqrt(1.5)
+    for r in runs:
+        assert r.status is Outcome.OK
+        assert [e.name for e in r.events] == ["band"]
+        assert r.events[0].guard_value < 0.0
+        assert t_apex < r.events[0].t <= t_apex + 0.02
+    # s: both engines take the same DOP853 steps up to rounding (~1e-15 s per step)
+    assert abs(runs[0].events[0].t - runs[1].events[0].t) < 1e-9
