@@ -23,9 +23,9 @@ only the numerics and the bookkeeping of the reference engine
   arrays generated from the model's declarations (:func:`fowalk.model.backend.bind`); the
   dispatch over guard and reset ids is generated source, compiled and cached;
 * simultaneous events, chained events after a reset and at the start, an armed
-  nonphysical guard right after a reset, arming (including the rule that a guard armed at
-  a breakpoint already below zero fires at once), the Zeno rule and the outcomes follow
-  the reference exactly;
+  nonphysical guard right after a reset, arming (evaluated at each segment start and,
+  for the guards disarmed there, at every accepted step end; a guard that arms already
+  below zero fires at once), the Zeno rule and the outcomes follow the reference exactly;
 * the guards of a step's check points are evaluated by the model's ``guard_values`` hook
   (the walker: one ``stance_leg`` call per stance leg and point);
 * the section-only runs (:func:`strides_fast`, :func:`simulate_batch`) keep only the
