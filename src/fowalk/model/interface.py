@@ -613,7 +613,11 @@ def load_model(source: str | Path | types.ModuleType) -> Model:
         path = Path(text)
         if not path.is_file():
             raise ModelError(f"model file {text!r} does not exist")
-        key = "fowalk_user_model_" + hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:12]
+        # Named after its content, not its path: the compiled engine's on-disk cache is keyed
+        # by the source and refers to the module by name, so a copy of the file elsewhere
+        # (or a later process) must import under the same name.
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+        key = f"fowalk_user_model_{digest}"
         spec = importlib.util.spec_from_file_location(key, path)
         mod = importlib.util.module_from_spec(spec)
         sys.modules[key] = mod  # dataclasses and numba resolve the module by name
