@@ -227,18 +227,21 @@ def _lift_full(z, params):
 
 
 _REDUCED = ("STANCE", "STANCE_DOT", "SWING_DOT")
+_UNITS = ("rad", "rad/s", "rad/s")
+_UNITS_FULL = ("rad", "rad", "rad/s", "rad/s")
 SECTIONS = {
     # The reduced step map: the three multipliers that matter.
-    "heel_strike": EventSection("heel_strike", "heel_strike", _REDUCED, lift),
+    "heel_strike": EventSection("heel_strike", "heel_strike", _REDUCED, lift, units=_UNITS),
     # The full-state step map: the same three and a structural zero.
     "heel_strike_full": EventSection(
         "heel_strike_full",
         "heel_strike",
         ("STANCE", "SWING", "STANCE_DOT", "SWING_DOT"),
         _lift_full,
+        units=_UNITS_FULL,
     ),  # fmt: skip
     # Two steps (a stride): the multipliers are the squares of the step map's.
-    "stride": EventSection("stride", "heel_strike", _REDUCED, lift, count=2),
+    "stride": EventSection("stride", "heel_strike", _REDUCED, lift, count=2, units=_UNITS),
 }
 
 #: The period-one gait of the nominal biped at 3 degrees, g = 9.81 (Drake's convention),

@@ -195,15 +195,21 @@ def _lift_full(z, params):
 
 
 _REDUCED = ("THETA", "THETA_DOT")
+_UNITS = ("rad", "rad/sqrt(l/g)")
+_UNITS_FULL = ("rad", "rad/sqrt(l/g)", "rad", "rad/sqrt(l/g)")
 SECTIONS = {
     # The reduced step map: the two multipliers that matter.
-    "heel_strike": EventSection("heel_strike", "heel_strike", _REDUCED, lift),
+    "heel_strike": EventSection("heel_strike", "heel_strike", _REDUCED, lift, units=_UNITS),
     # The full-state step map: the same two and two structural zeros.
     "heel_strike_full": EventSection(
-        "heel_strike_full", "heel_strike", ("THETA", "THETA_DOT", "PHI", "PHI_DOT"), _lift_full
+        "heel_strike_full",
+        "heel_strike",
+        ("THETA", "THETA_DOT", "PHI", "PHI_DOT"),
+        _lift_full,
+        units=_UNITS_FULL,
     ),
     # Two steps (a stride): the multipliers are the squares of the step map's.
-    "stride": EventSection("stride", "heel_strike", _REDUCED, lift, count=2),
+    "stride": EventSection("stride", "heel_strike", _REDUCED, lift, count=2, units=_UNITS),
 }
 
 #: Small-slope fits of the two period-one gaits, ``theta* = c0 gamma^(1/3) (1 + c1
