@@ -1,12 +1,18 @@
 """Walking and classifying the cells of a basin sweep (runs in the worker processes).
 
 Every cell is a start on the sweep's section (any section of any model): the fixed point
-with the two swept coordinates replaced by the cell's values. It is walked through ``K``
-returns to the section and classified by the section coordinates of its last crossings
-(:func:`classify`; the classes are described in :mod:`fowalk.sweeps.basins`).
-:class:`BasinCells` is the picklable ``evaluate`` that :func:`fowalk.sweeps.grid.run_grid`
-sends to the workers: plain data only (the model's name or file, parameter dict, section
-name and options, orbit reference, axis values).
+with the swept coordinates replaced by the cell's values, lifted to a full state
+(``Section.lift``). Where the model has a section at its stride event (the walker's left
+touchdown, the rimless wheel's heel strike) the cells of a block run together through the
+compiled batch engine (:func:`fowalk.sim.engine.simulate_batch`: nogil kernels, ``threads``
+threads), which records the state just after every stride event, for ``K`` returns' stride
+events, and each cell is classified by its last stride-event states against the orbit's
+state at the same event (:func:`classify`, in the coordinates of :class:`StrideChart`). A
+model without such a section walks each cell through ``K`` returns to the sweep's section
+and is classified at its crossings. The classes are described in
+:mod:`fowalk.sweeps.basins`. :class:`BasinCells` is the picklable ``evaluate`` that
+:func:`fowalk.sweeps.grid.run_grid` sends to the workers: plain data only (the model's name
+or file, parameter dict, section name and options, orbit reference, axis values).
 """
 
 from __future__ import annotations
@@ -23,7 +29,9 @@ __all__ = [
     "CLASSES",
     "MAX_PERIOD",
     "BasinCells",
+    "StrideChart",
     "classify",
+    "stride_events_per_return",
     "walk_cells",
     "warm_up",
 ]
@@ -206,8 +214,231 @@ def _walk_one(model, params, sec, z, K, engine, rtol, max_step):
     return t_k, z_k, c_k, v_k, dt_k, 0
 
 
+def _on_stride_event(model, sec) -> bool:
+    """Whether ``sec`` is an engine-event section at the model's stride event."""
+    from fowalk.maps.section import EventSection
+
+    return (isinstance(sec, EventSection) and sec.guard is None
+            and (sec.event, sec.leg) == (model.stride_event, model.stride_leg))  # fmt: skip
+
+
+class StrideChart:
+    """Coordinates of states just after the model's stride event (``model.stride_event`` of
+    ``model.stride_leg``, after its reset): the chart of the model's own section at that
+    event.
+
+    The section is the sweep's section if it sits on the stride event (the rimless
+    wheel's and the simplest walker's heel strike), else the first of the model's
+    sections that does (the walker's ``touchdown``, under a stroboscopic sweep). A state
+    is read in that section built for the state's mode (option ``mode``), so crossings in
+    another mode get that mode's coordinates; a mode the section cannot take gets none
+    (NaN: never the orbit's, never periodic).
+
+    Parameters
+    ----------
+    model : Model
+    params : ModelParams
+    sec : Section
+        The sweep's section.
+    """
+
+    def __init__(self, model, params, sec) -> None:
+        from fowalk.maps.section import Section
+
+        self.model, self.params = model, params
+        self.name, self.options = None, {}
+        if _on_stride_event(model, sec):
+            self.name, self.options = sec.name, dict(sec.options)
+        else:
+            for name in model.sections:
+                try:
+                    s = Section.from_model(model, name, params)
+                except (ValueError, TypeError):  # not valid for these parameters
+                    continue
+                if _on_stride_event(model, s):
+                    self.name = name
+                    break
+        self._by_mode: dict[int, object] = {}
+
+    @property
+    def available(self) -> bool:
+        """The model has a section at its stride event (valid for the parameters)."""
+        return self.name is not None
+
+    def section(self, mode: int):
+        """The chart's section in ``mode``, or None if it has none in that mode."""
+        from fowalk.maps.section import Section
+
+        mode = int(mode)
+        if mode not in self._by_mode:
+            sec = None
+            for opts in ({**self.options, "mode": mode}, self.options):
+                try:
+                    s = Section.from_model(self.model, self.name, self.params, **opts)
+                except (ValueError, TypeError):
+                    continue
+                if s.mode == mode:
+                    sec = s
+                    break
+            self._by_mode[mode] = sec
+        return self._by_mode[mode]
+
+    def coords(self, t: np.ndarray, y: np.ndarray, modes: np.ndarray) -> np.ndarray:
+        """Coordinates, shape (..., dim) (NaN-padded to the widest mode's), of states ``y``
+        (..., n_state) at times ``t`` (...) in ``modes`` (..., -1 where missing)."""
+        t, y, modes = np.asarray(t), np.asarray(y), np.asarray(modes)
+        flat = [(i, int(m)) for i, m in enumerate(modes.reshape(-1)) if m >= 0]
+        secs = {m: self.section(m) for m in {m for _, m in flat}}
+        dim = max([s.dim for s in secs.values() if s is not None], default=1)
+        out = np.full((modes.size, dim), np.nan)
+        tf, yf = t.reshape(-1), y.reshape(-1, y.shape[-1])
+        for i, m in flat:
+            s = secs[m]
+            if s is not None and np.isfinite(yf[i]).all():
+                out[i, : s.dim] = s.from_state(yf[i], float(tf[i]))
+        return out.reshape(*modes.shape, dim)
+
+
+def stride_events_per_return(sec, n_ref: int) -> int:
+    """Stride events walked per return of the sweep: one per period on a stroboscopic
+    section (the walker's K strides), else the orbit's stride events in one return."""
+    return 1 if sec.stroboscopic else max(1, int(n_ref))
+
+
+def _lifted_starts(model, params, sec, Z):
+    """Start time, state and mode of every cell (``Section.lift`` at the crossing of
+    :func:`fowalk.maps.returnmap.section_start`); ``ok`` False where no state has the
+    cell's coordinates."""
+    from fowalk.maps.returnmap import crossing_index
+    from fowalk.maps.section import EventSection
+
+    n0 = crossing_index(params) + (1 if isinstance(sec, EventSection) else 0)
+    M = Z.shape[0]
+    t0 = np.zeros(M)
+    y0 = np.zeros((M, model.n_state))
+    m0 = np.zeros(M, dtype=np.int64)
+    ok = np.ones(M, dtype=bool)
+    for m in range(M):
+        try:
+            t0[m], y0[m], m0[m] = sec.lift(Z[m], n0)
+        except ValueError:  # no state has these coordinates: counted as a failed start
+            ok[m] = False
+    return t0, y0, m0, ok
+
+
+def _reference_walk(model, params, t0, y0, m0, n, rtol, max_step):
+    """Stride events 1..n of one run of the reference engine: times, states, modes and
+    the outcome code (as the compiled batch records them)."""
+    from fowalk.maps.returnmap import mode_after
+    from fowalk.model.backend import bind
+    from fowalk.sim.api import simulate
+
+    T = float(bind(model).zeno_period(params.vector()))
+    r = simulate(params, y0, int(m0), engine="reference", t0=t0, duration=3.0 * T * (n + 2),
+                 rtol=rtol, atol=rtol, sample_dt=T, max_strides=n - 1,
+                 max_step=max_step)  # fmt: skip
+    evs = r.events_of(model.stride_event, leg=model.stride_leg)[:n]
+    t = np.full(n, np.nan)
+    y = np.full((n, model.n_state), np.nan)
+    modes = np.full(n, -1, dtype=np.int64)
+    for k, e in enumerate(evs):
+        t[k], y[k], modes[k] = e.t, e.y_after, mode_after(model, e)
+    return t, y, modes, OUTCOME_CODES.index(r.status)
+
+
+def _stride_event_walks(model, params, sec, Z, n, task):
+    """Walk the cells ``Z`` through ``n`` stride events: start and event times (M, n + 1),
+    states (M, n + 1, n_state), modes after the events (M, n) and outcome codes (M,)."""
+    M = Z.shape[0]
+    t0, y0, m0, ok = _lifted_starts(model, params, sec, Z)
+    t = np.full((M, n + 1), np.nan)
+    y = np.full((M, n + 1, model.n_state), np.nan)
+    modes = np.full((M, n), -1, dtype=np.int64)
+    outcomes = np.zeros(M, dtype=np.int64)
+    outcomes[~ok] = OUTCOME_CODES.index(Outcome.NONPHYSICAL)
+    t[:, 0], y[:, 0] = t0, y0
+    rtol, max_step = float(task["rtol"]), float(task["max_step"])
+    threads = max(1, int(task.get("threads", 1)))
+    # one batch per start time (a stroboscopic section: one for all cells)
+    for ts in np.unique(t0[ok]):
+        idx = np.flatnonzero(ok & (t0 == ts))
+        if task["engine"] == "fast":
+            from fowalk.sim.engine import simulate_batch
+
+            parts = np.array([model.decode(int(m)) for m in m0[idx]], dtype=np.int64)
+            b = simulate_batch(params, y0[idx], parts, t0=float(ts), n_strides=n,
+                               n_jobs=threads, rtol=rtol, max_step=max_step)  # fmt: skip
+            t[idx, 1:] = b.section_times[:, 1:]
+            y[idx, 1:] = b.section_states[:, 1:]
+            modes[idx] = b.section_modes[:, 1:]
+            outcomes[idx] = b.outcomes
+            continue
+
+        def walk(i: int, ts=ts):
+            return _reference_walk(model, params, float(ts), y0[i], m0[i], n, rtol, max_step)
+
+        if threads > 1 and idx.size > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(min(threads, idx.size)) as pool:
+                walks = list(pool.map(walk, idx))
+        else:
+            walks = [walk(i) for i in idx]
+        for i, (ti, yi, mi, oi) in zip(idx, walks, strict=True):
+            t[i, 1:], y[i, 1:], modes[i], outcomes[i] = ti, yi, mi, oi
+    return t, y, modes, outcomes
+
+
+def _walk_stride_events(model, params, sec, Z, task) -> dict[str, np.ndarray]:
+    """The stride-event classification of the cells ``Z`` (:func:`walk_cells`)."""
+    ref = task["ref"]
+    rt = np.atleast_1d(np.asarray(ref["t"], dtype=float))
+    ry = np.asarray(ref["y"], dtype=float).reshape(rt.size, -1)
+    rm = np.atleast_1d(np.asarray(ref["modes"], dtype=np.int64))
+    n = int(task["strides"]) * stride_events_per_return(sec, rt.size)
+    t, y, modes, outcomes = _stride_event_walks(model, params, sec, Z, n, task)
+    # speeds as the batch kernel words them: the advance of the model's POSITION between
+    # consecutive stride events (the walker: x between left touchdowns)
+    times = np.diff(t, axis=1)
+    pos = getattr(model.module, "POSITION", None)
+    speeds = np.diff(y[:, :, int(pos)], axis=1) / times if pos is not None else times * np.nan
+    td_t, td_y = t[:, 1:], y[:, 1:]
+    chart = StrideChart(model, params, sec)
+    # only the last 3 MAX_PERIOD events are compared (classify); the others stay NaN
+    tail = slice(max(0, n - 3 * MAX_PERIOD), n)
+    g_tail = chart.coords(td_t[:, tail], td_y[:, tail], modes[:, tail])
+    g_ref = chart.coords(rt, ry, rm)
+    dim = max(g_tail.shape[-1], g_ref.shape[-1])
+    g = np.full((Z.shape[0], n, dim), np.nan)
+    g[:, tail, : g_tail.shape[-1]] = g_tail
+    ref_g = np.full((rt.size, dim), np.nan)
+    ref_g[:, : g_ref.shape[-1]] = g_ref
+    k = len(model.decode(int(rm[0])))
+    dec = np.array([model.decode(int(m)) if m >= 0 else (-1,) * k for m in modes.reshape(-1)],
+                   dtype=np.int64).reshape(*modes.shape, k)  # fmt: skip
+    cref = {"t": list(rt), "y": ref_g.tolist(), "contacts": ref["contacts"]}
+    return classify(td_t, g, dec, outcomes, speeds, times, cref, _clock_period(sec), n,
+                    float(task["tol"]))  # fmt: skip
+
+
+def _clock_period(sec) -> float:
+    """The period (s) modulo which crossing times are compared: the stroboscopic period,
+    an event section's declared clock period, nan for a model without a clock."""
+    return float(sec.period)
+
+
 def walk_cells(task: dict, Z: np.ndarray) -> dict[str, np.ndarray]:
     """Walk the section states ``Z`` (cells x dim) and classify them (:func:`classify`).
+
+    Every cell starts from its section state lifted to a full state (``Section.lift``).
+    With a stride-event reference (``task["ref"]["kind"] == "stride_event"``: the model
+    has a section at its stride event) the cells run through the compiled batch engine
+    (or the reference engine) to their ``K`` returns' stride events and are compared
+    there with the orbit's state at the same event, in that section's coordinates
+    (:class:`StrideChart`): on a stroboscopic sweep the classification is made at the
+    stride events between the section's crossings, not at the crossings themselves,
+    which a walk started on the section reaches alike. Otherwise each cell is walked
+    through ``K`` returns to the sweep's section and compared at its crossings.
 
     ``task`` holds plain data only: ``model`` (a registry name or a model file),
     ``params`` (effective parameter dict), ``section`` and ``section_options``,
@@ -220,6 +451,13 @@ def walk_cells(task: dict, Z: np.ndarray) -> dict[str, np.ndarray]:
     params = model.params_cls(**task["params"])
     sec = Section.from_model(model, task["section"], params, **task.get("section_options", {}))
     Z = np.asarray(Z, dtype=float)
+    if task["ref"].get("kind") == "stride_event":
+        return _walk_stride_events(model, params, sec, Z, task)
+    return _walk_section_crossings(model, params, sec, Z, task)
+
+
+def _walk_section_crossings(model, params, sec, Z, task) -> dict[str, np.ndarray]:
+    """The section-crossing classification of the cells ``Z`` (:func:`walk_cells`)."""
     M, K = Z.shape[0], int(task["strides"])
     k = len(sec.contacts)
     td_t = np.full((M, K), np.nan)
@@ -233,8 +471,6 @@ def walk_cells(task: dict, Z: np.ndarray) -> dict[str, np.ndarray]:
         return _walk_one(model, params, sec, Z[m], K, task["engine"], float(task["rtol"]),
                          float(task["max_step"]))  # fmt: skip
 
-    # threads: the compiled engine's kernels release the GIL; every walk is independent
-    # and deterministic, so the results do not depend on the number of threads
     n_threads = max(1, int(task.get("threads", 1)))
     if n_threads > 1 and M > 1:
         from concurrent.futures import ThreadPoolExecutor

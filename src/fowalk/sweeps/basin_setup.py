@@ -3,10 +3,11 @@
 Everything a sweep needs is reduced to plain data (:class:`BasinSetup`): the model, the
 requested and effective parameters (the model's feedback frozen at the orbit's values
 when the feedback is off), the section (name and factory options), the fixed point, the
-orbit's ranges (the radius scale), its own crossing (the convergence reference) and the
-axis values of the grid. It is built from an orbit (:func:`prepare`) or read back from a
-basin file (:func:`from_file`), and it writes the self-describing dataset
-(:meth:`BasinSetup.dataset`, format of :mod:`fowalk.sweeps.storage`).
+orbit's ranges (the radius scale), its states at the model's stride event or its own
+crossing of the section (the convergence reference) and the axis values of the grid. It
+is built from an orbit (:func:`prepare`) or read back from a basin file
+(:func:`from_file`), and it writes the self-describing dataset (:meth:`BasinSetup.dataset`,
+format of :mod:`fowalk.sweeps.storage`).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from fowalk.model.params import ParameterError
-from fowalk.sweeps.basin_cells import CLASSES, BasinCells
+from fowalk.sweeps.basin_cells import CLASSES, BasinCells, StrideChart
 from fowalk.sweeps.grid import Grid
 
 if TYPE_CHECKING:
@@ -77,9 +78,40 @@ def _reference_crossing(params, z: np.ndarray, section) -> dict:
     else:
         t1, mode = m.result.t1, m.result.mode1
     return {
+        "kind": "section",
         "t": [float(t1)],
         "y": [[float(v) for v in m.z]],
         "contacts": [[int(c) for c in section.model.decode(mode)]],
+    }
+
+
+def _reference_stride_events(params, z: np.ndarray, section, period: float) -> dict | None:
+    """The orbit's stride events (``model.stride_event`` of ``model.stride_leg``) during its
+    second period from the section (reference engine, rtol 1e-11): their times, full states
+    just after them, modes and mode parts; None if the orbit has none.
+
+    Usually one; a gait whose stride leg bounces has more, and a section that returns at
+    the second firing has two. The second period is used so that every entry of the state
+    has been set by the dynamics (not by the section's lift); the window starts
+    ``1e-6 T`` early so that an event section's own return, at ``t0 + T`` to the orbit's
+    accuracy, is in it.
+    """
+    from fowalk.maps.returnmap import _run, mode_after, section_start
+
+    model = section.model
+    t0, y0 = section_start(z, params, section)
+    r = _run(params, y0, section.mode, t0, 2.0 * period, "reference", 1e-11, None, period)
+    lo, hi = t0 + period * (1.0 - 1e-6), t0 + period * (2.0 - 1e-6)
+    evs = [e for e in r.events_of(model.stride_event, leg=model.stride_leg) if lo <= e.t < hi]
+    if not r.ok or not evs:
+        return None
+    modes = [mode_after(model, e) for e in evs]
+    return {
+        "kind": "stride_event",
+        "t": [float(e.t) for e in evs],
+        "y": [[float(v) for v in e.y_after] for e in evs],
+        "modes": [int(m) for m in modes],
+        "contacts": [[int(c) for c in model.decode(m)] for m in modes],
     }
 
 
@@ -117,12 +149,13 @@ CELL_VARS = {
         np.float64,
         np.nan,
         {
-            "long_name": "max-norm distance of the last section crossing from the orbit's",
+            "long_name": "max-norm distance of the last stride-event state (or section "
+            "crossing) from the orbit's",
             "units": "section units (mixed; see section_units and tol)",
         },
     ),  # fmt: skip
     "period": (np.int8, 0, {"long_name": "period (returns) of another gait; 0 otherwise"}),
-    "strides_done": (np.int16, 0, {"long_name": "section crossings reached"}),
+    "strides_done": (np.int16, 0, {"long_name": "stride events (or section crossings) reached"}),
 }
 
 
@@ -278,7 +311,13 @@ def prepare(spec: BasinSpec, params, orbit) -> BasinSetup:
                 info[k_out] = finfo[k_in]
     t0 = sec.time(crossing_index(eff), orbit.z)
     ranges = _orbit_ranges(orbit)
-    ref = _reference_crossing(eff, orbit.z, sec)
+    # the cells are compared at the model's stride event where it has a section there
+    # (basin_cells.StrideChart), else at the sweep section's crossings
+    ref = None
+    if StrideChart(sec.model, eff, sec).available:
+        ref = _reference_stride_events(eff, orbit.z, sec, float(orbit.period_s))
+    if ref is None:
+        ref = _reference_crossing(eff, orbit.z, sec)
     ax = _grid_axes(spec, orbit.z, ranges, sec.names)
     options = {k: (int(v) if isinstance(v, int | np.integer) else v)
                for k, v in getattr(sec, "options", {}).items()}  # fmt: skip
