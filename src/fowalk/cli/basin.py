@@ -20,41 +20,57 @@ from fowalk.util import dumps
 from fowalk.viz.basins import plot_basin
 
 
-def _parse_pair(text: str, name: str, conv) -> tuple:
+def _parse_values(text: str, name: str, conv) -> tuple:
+    """One or two comma-separated values (one per axis)."""
     parts = [p.strip() for p in str(text).split(",")]
-    if len(parts) != 2 or not all(parts):
-        raise ParameterError(f"{name} = {text!r} is not valid; expected two comma-separated values")
+    if len(parts) not in (1, 2) or not all(parts):
+        raise ParameterError(
+            f"{name} = {text!r} is not valid; expected one or two comma-separated values"
+        )
     try:
         return tuple(conv(p) for p in parts)
     except ValueError:
         raise ParameterError(f"{name} = {text!r} is not valid: {parts!r} are not numbers") from None
 
 
-def _parse_limits(text: str) -> tuple[tuple[float, float], tuple[float, float]]:
-    pairs = _parse_pair(text, "limits", str)
+def _parse_limits(text: str) -> tuple[tuple[float, float], ...]:
     out = []
-    for p in pairs:
+    for p in _parse_values(text, "limits", str):
         try:
             lo, hi = (float(v) for v in p.split(":"))
         except ValueError:
-            raise ParameterError(f"limits = {text!r} is not valid; expected LO:HI,LO:HI") from None
+            raise ParameterError(
+                f"limits = {text!r} is not valid; expected LO:HI or LO:HI,LO:HI"
+            ) from None
         out.append((lo, hi))
-    return out[0], out[1]
+    return tuple(out)
 
 
-def spec_from_args(args) -> BasinSpec:
-    """A :class:`BasinSpec` from the ``fowalk basin`` arguments (validated later)."""
+def spec_from_args(args, names: tuple[str, ...] = ("vx", "y")) -> BasinSpec:
+    """A :class:`BasinSpec` from the ``fowalk basin`` arguments (validated later);
+    ``names``: the section's coordinates (the default axes are its first two)."""
+    axes = tuple(names[:2]) if args.axes is None else _parse_values(args.axes, "axes", str)
+    grid = tuple(args.grid)
+    if len(axes) == 1 and len(set(grid)) == 1:
+        grid = grid[:1]  # --grid N: N cells on the one axis
+    span = None if args.span is None else _parse_values(args.span, "span", float)
+    limits = None if args.limits is None else _parse_limits(args.limits)
+    for name, v, text in (("span", span, args.span), ("limits", limits, args.limits)):
+        if v is not None and len(v) != len(axes):
+            raise ParameterError(f"{name} = {text!r} is not valid; expected one value per "
+                                 f"axis ({len(axes)}: {','.join(axes)})")  # fmt: skip
     return BasinSpec(
-        axes=_parse_pair(args.axes, "axes", str),
-        grid=tuple(args.grid),
+        axes=axes,
+        grid=grid,
         strides=args.strides,
         fp=args.fp == "on",
-        span=None if args.span is None else _parse_pair(args.span, "span", float),
-        limits=None if args.limits is None else _parse_limits(args.limits),
+        span=span,
+        limits=limits,
         engine=args.engine,
         tol=args.tol,
         rtol=args.rtol,
         max_step=args.max_step,
+        section=args.section,
     )
 
 
@@ -77,13 +93,16 @@ def cmd_basin(args) -> int:
 
     t0 = time.perf_counter()
     p = params_from_args(args)
-    spec = spec_from_args(args)
     from fowalk.maps.section import make_section
 
     try:
-        names = make_section(p).names  # the model's default section for these parameters
+        # the model's section (default: its first valid for these parameters)
+        names = make_section(p, args.section).names
+    except ParameterError:
+        raise
     except ValueError as exc:
         raise UsageError(f"preset {args.preset!r} has no section to sweep: {exc}") from None
+    spec = spec_from_args(args, names)
     spec.validate(names)
     if args.scheduler and args.backend != "dask":
         raise UsageError(f"--scheduler needs --backend dask (got --backend {args.backend})")
@@ -136,20 +155,29 @@ def cmd_basin(args) -> int:
 
 def add_parsers(sub) -> None:
     """Register ``fowalk basin`` on the CLI's subparsers."""
-    sp = sub.add_parser("basin", help="basin of attraction on a 2-D slice of the section")
+    sp = sub.add_parser("basin", help="basin of attraction on a 1-D or 2-D slice of a section")
     add_param_args(sp)
     sp.add_argument("--fp", choices=["on", "off"], default="on", help="foot-placement feedback")
-    sp.add_argument("--axes", default="vx,y", help="two section coordinates, e.g. vx,y")
+    sp.add_argument("--axes", default=None,
+                    help="one or two section coordinates, e.g. vx,y (default: the section's "
+                    "first two)")  # fmt: skip
+    sp.add_argument(
+        "--section",
+        default=None,
+        metavar="NAME",
+        help="the model's section to sweep on (default: its first valid one)",
+    )
     GRID.add(sp, default="128")
     STRIDES.add(sp, default=20)
     sp.add_argument(
         "--span",
         default=None,
-        metavar="H1,H2",
+        metavar="H1[,H2]",
         help=f"half-widths around the fixed point (axis units; default {DEFAULT_SPAN} x the "
         "orbit's range)",
     )
-    sp.add_argument("--limits", default=None, metavar="LO:HI,LO:HI", help="absolute axis values")
+    sp.add_argument("--limits", default=None, metavar="LO:HI[,LO:HI]",
+                    help="absolute axis values")  # fmt: skip
     sp.add_argument("--backend", choices=list(BACKENDS), default="loky")
     sp.add_argument("--scheduler", default=None, metavar="ADDRESS", help="dask scheduler")
     JOBS.add(sp)

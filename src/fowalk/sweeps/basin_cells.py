@@ -283,20 +283,26 @@ class StrideChart:
             self._by_mode[mode] = sec
         return self._by_mode[mode]
 
-    def coords(self, t: np.ndarray, y: np.ndarray, modes: np.ndarray) -> np.ndarray:
-        """Coordinates, shape (..., dim) (NaN-padded to the widest mode's), of states ``y``
-        (..., n_state) at times ``t`` (...) in ``modes`` (..., -1 where missing)."""
+    def coords(self, t: np.ndarray, y: np.ndarray, modes: np.ndarray, dim: int = 0) -> np.ndarray:
+        """Coordinates, shape (..., max(dim, widest mode's)), of states ``y`` (...,
+        n_state) at times ``t`` (...) in ``modes`` (..., -1 where missing).
+
+        A mode with fewer coordinates is padded with zeros (two states of one mode have
+        the same coordinates, so padding never differs between states that are compared);
+        a missing state, or one in a mode the chart cannot take, is NaN throughout.
+        """
         t, y, modes = np.asarray(t), np.asarray(y), np.asarray(modes)
         flat = [(i, int(m)) for i, m in enumerate(modes.reshape(-1)) if m >= 0]
         secs = {m: self.section(m) for m in {m for _, m in flat}}
-        dim = max([s.dim for s in secs.values() if s is not None], default=1)
-        out = np.full((modes.size, dim), np.nan)
+        dim = max([dim] + [s.dim for s in secs.values() if s is not None])
+        out = np.full((modes.size, max(dim, 1)), np.nan)
         tf, yf = t.reshape(-1), y.reshape(-1, y.shape[-1])
         for i, m in flat:
             s = secs[m]
             if s is not None and np.isfinite(yf[i]).all():
+                out[i] = 0.0
                 out[i, : s.dim] = s.from_state(yf[i], float(tf[i]))
-        return out.reshape(*modes.shape, dim)
+        return out.reshape(*modes.shape, out.shape[-1])
 
 
 def stride_events_per_return(sec, n_ref: int) -> int:
@@ -406,13 +412,12 @@ def _walk_stride_events(model, params, sec, Z, task) -> dict[str, np.ndarray]:
     chart = StrideChart(model, params, sec)
     # only the last 3 MAX_PERIOD events are compared (classify); the others stay NaN
     tail = slice(max(0, n - 3 * MAX_PERIOD), n)
-    g_tail = chart.coords(td_t[:, tail], td_y[:, tail], modes[:, tail])
-    g_ref = chart.coords(rt, ry, rm)
-    dim = max(g_tail.shape[-1], g_ref.shape[-1])
-    g = np.full((Z.shape[0], n, dim), np.nan)
-    g[:, tail, : g_tail.shape[-1]] = g_tail
-    ref_g = np.full((rt.size, dim), np.nan)
-    ref_g[:, : g_ref.shape[-1]] = g_ref
+    ref_g = chart.coords(rt, ry, rm)
+    g_tail = chart.coords(td_t[:, tail], td_y[:, tail], modes[:, tail], ref_g.shape[-1])
+    if g_tail.shape[-1] > ref_g.shape[-1]:
+        ref_g = chart.coords(rt, ry, rm, g_tail.shape[-1])
+    g = np.full((Z.shape[0], n, g_tail.shape[-1]), np.nan)
+    g[:, tail] = g_tail
     k = len(model.decode(int(rm[0])))
     dec = np.array([model.decode(int(m)) if m >= 0 else (-1,) * k for m in modes.reshape(-1)],
                    dtype=np.int64).reshape(*modes.shape, k)  # fmt: skip

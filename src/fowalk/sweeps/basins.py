@@ -1,28 +1,36 @@
-"""Basins of attraction: 2-D slices through a gait's section state, for any model.
+"""Basins of attraction: 1-D or 2-D slices through a gait's section state, for any model.
 
 A sweep takes a periodic gait (:func:`fowalk.stability.orbits.find_orbit`) on one of its
-model's sections (default: the model's first; the walker's stroboscopic section), picks two
-named section coordinates (e.g. ``vx`` and ``y``), and starts one walk from every cell of a
-grid over them (the other coordinates stay at the fixed point). Each start is walked
-through ``K`` returns to the section and classified by the section coordinates of its last
-crossings:
+model's sections (default: the model's first; the walker's stroboscopic section), picks one
+or two named section coordinates (e.g. ``vx`` and ``y``), and starts one walk from every
+cell of a grid over them (the other coordinates stay at the fixed point; the cell's
+section state lifted to a full state, ``Section.lift``).
+
+Where the model has a section at its stride event (``model.stride_event``: the walker's
+left touchdown, the rimless wheel's heel strike), each start is walked for ``K`` returns'
+stride events (``K`` strides of the walker: one left touchdown per clock period on its
+stroboscopic section; ``K`` times the orbit's stride events per return on an event
+section) by the compiled batch engine, and classified by its states just after its last
+stride events, read in that section's coordinates (and the event time modulo the clock
+period, if the model has a clock); the orbit's reference is its own state at the same
+event. A model without such a section is walked through ``K`` returns to the sweep's
+section and classified at its crossings. The classes:
 
 ``converged``
-    back on the orbit: the crossing after the K-th return is within ``tol`` of the orbit's
-    own (max-norm over the section coordinates, in their units, and, on a stroboscopic
-    section, the crossing time modulo the period; default ``tol = 1e-3``) and the mode
-    matches.
+    back on the orbit: the last stride-event state (crossing) is within ``tol`` of one of
+    the orbit's own in a period (max-norm over the coordinates, in their units, and the
+    event time offset in s; default ``tol = 1e-3``) and the mode matches.
 ``other_gait``
-    settled on a different periodic gait: the crossings of the last two periods repeat
-    within ``tol`` with a period of 1 to 4 returns (the smallest is recorded; it needs
+    settled on a different periodic gait: the states of the last two periods repeat
+    within ``tol`` with a period of 1 to 4 events (the smallest is recorded; it needs
     ``K >= 3 period``), more than ``10 tol`` from the orbit; its speed (``sum dx / sum dt``
-    over the last period's returns) is recorded.
+    over the last period) is recorded.
 ``fell``
     the walk ended with a failure; ``failure`` is the :class:`~fowalk.sim.results.Outcome`
     (``fell``, ``nonphysical``, ``zeno``, ``solver_failure``).
 ``undecided``
-    still walking, but neither (e.g. converging too slowly, or no crossing within the
-    section's time limit).
+    still walking, but neither (e.g. converging too slowly, or no stride event for three
+    Zeno windows).
 
 Without feedback (``fp = False``) the model's feedback is frozen at its values along the
 orbit (:func:`fowalk.stability.orbits.frozen_placement`; the walker's foot placement): the
@@ -134,7 +142,8 @@ class BasinSpec:
     engine : {"fast", "reference"}
         Compiled batch engine or the scipy reference engine.
     tol : float
-        Convergence / periodicity tolerance (s, m, m/s), see the module docstring.
+        Convergence / periodicity tolerance (section units; the walker: s, m, m/s), see
+        the module docstring.
     rtol : float
         Integrator tolerance (atol is the same number). With the ledger integrals out of
         the error control (``simulate_batch(ledger=False)``) the steps are set by
@@ -318,9 +327,10 @@ def run_sweep(
     block_size : int, optional
         Cells per block (default ``ceil(cells / 64)``, at most 4096).
     threads : int
-        Threads walking the cells of each block (the walks are independent; the compiled
-        engine's kernels release the GIL, the Python around each walk does not: on a
-        6 x 6 x 20 case-2 grid two threads were no faster than one, measured).
+        Threads of the compiled batch engine inside each block
+        (``simulate_batch(n_jobs=...)``: its kernels release the GIL); the reference
+        engine and a model classified at its section crossings walk the cells in that
+        many Python threads.
     overwrite : bool
         Start over even if ``out`` exists.
     progress : bool or None
