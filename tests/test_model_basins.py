@@ -1,15 +1,14 @@
-"""Basins of models that are not the walker, through the ``fowalk basin`` command: the
+"""Basins of models that are not the walker, through the generic sweep (the default
+section and axes of the model, the compiled batch engine and the reference engine): the
 rimless wheel against its closed-form step map (McGeer 1990; Coleman, Chatterjee & Ruina
 1997; :func:`fowalk.models.rimless_wheel.closed_form`)."""
 
 from __future__ import annotations
 
-import json
 import math
 
 import pytest
 
-from fowalk.cli import main
 from fowalk.model.registry import get_model
 from fowalk.models import rimless_wheel as rw
 from fowalk.sim.results import Outcome
@@ -26,18 +25,16 @@ def _step(p, w: float) -> float:
 
 
 @pytest.mark.parametrize("engine", ["fast", "reference"])
-def test_rimless_wheel_basin_over_omega(engine, tmp_path, capsys):
+def test_rimless_wheel_basin_over_omega(engine, tmp_path):
     p = get_model("rimless-wheel").preset()
     cf = rw.closed_form(p)
     w_star, w_1 = cf["omega_star"], cf["omega_1"]
     lo, hi = 0.5 * w_1, 2.5 * w_star
     K = 30
     out = tmp_path / "wheel.nc"
-    rc = main(["basin", "--preset", "rimless-wheel", "--grid", "9", "--strides", str(K),
-               "--limits", f"{lo}:{hi}", "--tol", "1e-6", "--engine", engine,
-               "--backend", "serial", "--out", str(out), "--json"])  # fmt: skip
-    assert rc == 0
-    s = json.loads(capsys.readouterr().out)
+    spec = basins.BasinSpec(axes=("OMEGA",), grid=9, strides=K, limits=((lo, hi),),
+                            engine=engine, tol=1e-6)  # fmt: skip
+    s = basins.run_sweep(spec, p, out=out, backend="serial").summary
     assert s["axes"] == ["OMEGA"] and s["grid"] == [9] and s["complete"]
     ds = read_basin(out)
     omega = ds["OMEGA"].values

@@ -48,8 +48,13 @@ def _parse_limits(text: str) -> tuple[tuple[float, float], ...]:
 
 def spec_from_args(args, names: tuple[str, ...] = ("vx", "y")) -> BasinSpec:
     """A :class:`BasinSpec` from the ``fowalk basin`` arguments (validated later);
-    ``names``: the section's coordinates (the default axes are its first two)."""
-    axes = tuple(names[:2]) if args.axes is None else _parse_values(args.axes, "axes", str)
+    ``names``: the section's coordinates (the default axes are BasinSpec's, ``vx, y``, if
+    the section has them, else its first two)."""
+    if args.axes is not None:
+        axes = _parse_values(args.axes, "axes", str)
+    else:
+        default = BasinSpec().axes
+        axes = default if set(default) <= set(names) else tuple(names[:2])
     grid = tuple(args.grid)
     if len(axes) == 1 and len(set(grid)) == 1:
         grid = grid[:1]  # --grid N: N cells on the one axis
@@ -159,8 +164,8 @@ def add_parsers(sub) -> None:
     add_param_args(sp)
     sp.add_argument("--fp", choices=["on", "off"], default="on", help="foot-placement feedback")
     sp.add_argument("--axes", default=None,
-                    help="one or two section coordinates, e.g. vx,y (default: the section's "
-                    "first two)")  # fmt: skip
+                    help="one or two section coordinates (default vx,y if the section has "
+                    "them, else its first two)")  # fmt: skip
     sp.add_argument(
         "--section",
         default=None,
