@@ -332,16 +332,25 @@ def _lifted_starts(model, params, sec, Z):
     return t0, y0, m0, ok
 
 
-def _reference_walk(model, params, t0, y0, m0, n, rtol, max_step):
+def _max_time(sec, n: int, K: int) -> tuple[float, float]:
+    """Longest simulated time (s) of a walk of ``n`` stride events (``K`` returns), and the
+    time scale it is made of: three periods per stride and two more on a stroboscopic
+    section (the walker: ``3 T (K + 2)``, as before), the section's time limit per return
+    and two more on an event section."""
+    if sec.stroboscopic:
+        T = sec.period
+        return 3.0 * T * (n + 2), T
+    return sec.max_time * (K + 2), sec.max_time
+
+
+def _reference_walk(model, params, t0, y0, m0, n, rtol, max_step, max_time, sample_dt):
     """Stride events 1..n of one run of the reference engine: times, states, modes and
     the outcome code (as the compiled batch records them)."""
     from fowalk.maps.returnmap import mode_after
-    from fowalk.model.backend import bind
     from fowalk.sim.api import simulate
 
-    T = float(bind(model).zeno_period(params.vector()))
-    r = simulate(params, y0, int(m0), engine="reference", t0=t0, duration=3.0 * T * (n + 2),
-                 rtol=rtol, atol=rtol, sample_dt=T, max_strides=n - 1,
+    r = simulate(params, y0, int(m0), engine="reference", t0=t0, duration=max_time, rtol=rtol,
+                 atol=rtol, sample_dt=sample_dt, max_strides=n - 1,
                  max_step=max_step)  # fmt: skip
     evs = r.events_of(model.stride_event, leg=model.stride_leg)[:n]
     t = np.full(n, np.nan)
@@ -364,6 +373,7 @@ def _stride_event_walks(model, params, sec, Z, n, task):
     outcomes[~ok] = OUTCOME_CODES.index(Outcome.NONPHYSICAL)
     t[:, 0], y[:, 0] = t0, y0
     rtol, max_step = float(task["rtol"]), float(task["max_step"])
+    max_time, sample_dt = _max_time(sec, n, int(task["strides"]))
     threads = max(1, int(task.get("threads", 1)))
     # one batch per start time (a stroboscopic section: one for all cells)
     for ts in np.unique(t0[ok]):
@@ -373,7 +383,8 @@ def _stride_event_walks(model, params, sec, Z, n, task):
 
             parts = np.array([model.decode(int(m)) for m in m0[idx]], dtype=np.int64)
             b = simulate_batch(params, y0[idx], parts, t0=float(ts), n_strides=n,
-                               n_jobs=threads, rtol=rtol, max_step=max_step)  # fmt: skip
+                               n_jobs=threads, rtol=rtol, max_step=max_step,
+                               max_time=max_time)  # fmt: skip
             t[idx, 1:] = b.section_times[:, 1:]
             y[idx, 1:] = b.section_states[:, 1:]
             modes[idx] = b.section_modes[:, 1:]
@@ -381,7 +392,8 @@ def _stride_event_walks(model, params, sec, Z, n, task):
             continue
 
         def walk(i: int, ts=ts):
-            return _reference_walk(model, params, float(ts), y0[i], m0[i], n, rtol, max_step)
+            return _reference_walk(model, params, float(ts), y0[i], m0[i], n, rtol, max_step,
+                                   max_time, sample_dt)  # fmt: skip
 
         if threads > 1 and idx.size > 1:
             from concurrent.futures import ThreadPoolExecutor
