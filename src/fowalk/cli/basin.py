@@ -9,6 +9,7 @@ from fowalk.cli.common import (
     Option,
     UsageError,
     add_param_args,
+    check_fp,
     count_pair,
     params_from_args,
 )
@@ -107,6 +108,7 @@ def cmd_basin(args) -> int:
         raise
     except ValueError as exc:
         raise UsageError(f"preset {args.preset!r} has no section to sweep: {exc}") from None
+    check_fp(args, p)
     spec = spec_from_args(args, names)
     spec.validate(names)
     if args.scheduler and args.backend != "dask":

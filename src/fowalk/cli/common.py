@@ -299,3 +299,20 @@ def emit(obj: Any, args: argparse.Namespace) -> bool:
         print(dumps(obj))
         return True
     return False
+
+
+def has_feedback(params: Any) -> bool:
+    """Whether the model of ``params`` has a feedback law that ``--fp off`` freezes (it
+    declares ``freeze``; docs/models.md)."""
+    from fowalk.model.registry import model_of
+
+    return callable(getattr(model_of(params).module, "freeze", None))
+
+
+def check_fp(args: argparse.Namespace, params: Any) -> None:
+    """``--fp off`` for a model without feedback is a usage error (exit code 2)."""
+    if getattr(args, "fp", "on") == "off" and not has_feedback(params):
+        from fowalk.model.registry import model_of
+
+        raise UsageError(f"--fp off: model {model_of(params).name!r} has no feedback to switch "
+                         f"off (it declares no freeze(); docs/models.md)")  # fmt: skip

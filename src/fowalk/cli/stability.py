@@ -4,8 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from fowalk.cli.common import UsageError, add_param_args, emit, fmt, params_from_args
-from fowalk.model.registry import model_of
+from fowalk.cli.common import (
+    UsageError,
+    add_param_args,
+    check_fp,
+    emit,
+    fmt,
+    has_feedback,
+    params_from_args,
+)
 from fowalk.sim.api import ENGINES
 
 _EMPTY = {"multipliers": None, "max_modulus": None, "stable": None, "method_agreement": None}
@@ -27,11 +34,6 @@ def _find(p, *, engine: str, kind: str | None = None):
         return find_orbit(p, section, z0, engine=engine), None
     except RuntimeError as exc:  # no walking gait to start from: an outcome, not a crash
         return None, _no_orbit(str(exc))
-
-
-def has_feedback(params) -> bool:
-    """Whether the model of ``params`` has a feedback law that ``--fp off`` freezes."""
-    return callable(getattr(model_of(params).module, "freeze", None))
 
 
 def _orbit_report(orbit, *, fp: str, engine: str) -> tuple[dict, object]:
@@ -66,9 +68,7 @@ def cmd_orbit(args: argparse.Namespace) -> int:
     from fowalk.maps.section import make_section, valid_sections
 
     p = params_from_args(args)
-    if args.fp == "off" and not has_feedback(p):
-        raise UsageError(f"--fp off: model {model_of(p).name!r} has no feedback to switch off "
-                         f"(it declares no freeze(); docs/models.md)")  # fmt: skip
+    check_fp(args, p)
     valid = valid_sections(p)  # the model's sections that these parameters allow
     kind = args.section or (valid[0] if valid else None)
     if kind not in valid:
