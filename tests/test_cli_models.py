@@ -441,3 +441,19 @@ def test_basin_of_the_example(tmp_path):
     # start error by 7e-5, below the sweep's 1e-3)
     assert out["fraction_converged"] >= 1 / 9
     assert out["fractions"]["undecided"] == 0.0
+
+
+@pytest.mark.slow
+def test_bench_of_the_example_file():
+    """``fowalk bench --model FILE`` times both engines on the example and checks them
+    against each other: the same events, states within 1e-8 and event times within 1e-9 s
+    (the agreement the walker's bench holds, docs/performance.md)."""
+    r = run("bench", "--model", EXAMPLE, "--json")
+    assert r.returncode == 0, r.stderr
+    out = _json(r)
+    assert out["model"] == "damped-slip" and out["preset"] == "damped-slip"
+    assert out["same_events"] is True
+    assert out["max_state_diff"] < 1e-8
+    assert out["max_event_time_diff"] < 1e-9
+    bad = run("bench", "--model", EXAMPLE, "--preset", "nope")
+    assert bad.returncode == 2 and "preset = 'nope' is not valid" in bad.stderr

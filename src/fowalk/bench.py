@@ -16,21 +16,24 @@ from typing import Any
 import numpy as np
 
 from fowalk.model.backend import bind
-from fowalk.model.registry import model_of
+from fowalk.model.registry import get_model, model_of
 from fowalk.model.registry import preset as get_preset
 
 __all__ = ["bench_engine", "machine_info", "walking_start"]
 
 
-def walking_start(name: str) -> tuple[Any, np.ndarray, tuple[int, ...], float]:
+def walking_start(
+    name: str | None, model: str | None = None
+) -> tuple[Any, np.ndarray, tuple[int, ...], float]:
     """A walking initial condition ``(params, y0, contacts0, t0)`` for preset ``name`` of
-    any built-in model (``contacts0``: the decoded parts of the start mode).
+    any built-in model, or of ``model`` (a model name or ``.py`` file; ``name=None``: its
+    first preset); ``contacts0``: the decoded parts of the start mode.
 
     The model's ``walking_start(params)`` if it declares one (the walker: mid-stride with
     the on-gait start-up, or mid-stance for the bslip, :func:`fowalk.model.walker.walking_start`),
     else its ``start(params)``.
     """
-    params = get_preset(name)
+    params = get_model(model).preset() if name is None else get_preset(name, model)
     model = model_of(params)
     fn = getattr(model.module, "walking_start", None)
     if fn is not None:
@@ -143,7 +146,7 @@ def _time_batch(
 
 
 def bench_engine(
-    preset: str = "case2",
+    preset: str | None = "case2",
     rtol: float = 1e-9,
     n_batch: int = 1000,
     strides: int = 10,
@@ -153,14 +156,16 @@ def bench_engine(
     n_jobs: int = -1,
     seed: int = 0,
     max_step: float = 0.02,
+    model: str | None = None,
 ) -> dict[str, Any]:
     """Time both engines on the same preset and tolerance.
 
     Parameters
     ----------
-    preset : str
-        Preset name of any built-in model (:func:`fowalk.model.registry.preset`); the start
-        is :func:`walking_start`.
+    preset : str or None
+        Preset name of any built-in model (:func:`fowalk.model.registry.preset`), or of
+        ``model``; ``None`` with a ``model``: its first preset. The start is
+        :func:`walking_start`.
     rtol : float
         Relative and absolute tolerance of both engines.
     n_batch : int
@@ -183,6 +188,9 @@ def bench_engine(
         Largest step (s) of every run, the same for both engines (default 0.02 s, the
         default of ``simulate`` and of the engine; with it a 1.15 s stride takes at least
         58 steps, so the step count is dominated by it at rtol 1e-9).
+    model : str, optional
+        A built-in or installed model's name, or a model module's ``.py`` file, whose
+        preset ``preset`` is timed.
 
     Returns
     -------
@@ -210,7 +218,9 @@ def bench_engine(
     from fowalk.sim.engine.kernels import compiled_kernels
     from fowalk.sim.reference import simulate_reference
 
-    p, y0, c0, t0 = walking_start(preset)
+    if preset is None:  # the model's first preset, by name
+        preset = next(iter(get_model(model).presets))
+    p, y0, c0, t0 = walking_start(preset, model)
     model = model_of(p)
     pv = p.vector()
     T = float(bind(model).zeno_period(pv)) if "zeno_period" in model.hooks else None

@@ -31,10 +31,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
             "the benchmark needs the fast engine (fowalk.bench), not installed"
         ) from None
     from fowalk.model.interface import ModelError
+    from fowalk.model.params import ParameterError
 
     try:
-        res = bench_engine(preset=args.preset, rtol=args.rtol)
-    except ModelError as exc:  # a preset whose model does not load or compile
+        # default: case2, or the first preset of --model
+        preset = args.preset or (None if args.model else "case2")
+        res = bench_engine(preset=preset, rtol=args.rtol, model=args.model)
+    except (ModelError, ParameterError) as exc:  # a model that does not load or compile,
+        # an unknown preset
         raise UsageError(str(exc)) from None
     if args.json:
         print(dumps(res))
@@ -47,8 +51,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def add_parsers(sub) -> None:
     """Register the commands of this module on the CLI's subparsers."""
     sp = sub.add_parser("bench", help="benchmark the fast engine against the reference")
-    sp.add_argument("--preset", default="case2",
-                    help="a preset of any built-in model (default: case2)")  # fmt: skip
+    sp.add_argument(
+        "--preset",
+        default=None,
+        help="a preset of any built-in model, or of --model (default: case2, or "
+        "the first preset of --model)",
+    )
+    sp.add_argument("--model", default=None, metavar="NAME|FILE.py",
+                    help="a built-in or installed model, or a model module's .py file")  # fmt: skip
     RTOL.add(sp, default=1e-9)
     sp.add_argument("--json", action="store_true")
     sp.set_defaults(func=cmd_bench)
