@@ -46,6 +46,7 @@ from fowalk.model.equations import (
 from fowalk.model.interface import Guard, Transition, floor, fmax, fmin, where
 from fowalk.model.params import MODELS, P, WalkerParams, on_gait
 from fowalk.model.params import PRESETS as _PRESET_FACTORIES
+from fowalk.model.walker_readings import OPEN_PARAMETERS, READINGS
 from fowalk.model.walker_sections import SECTIONS, start
 
 NAME = "walker"
@@ -394,10 +395,11 @@ def steady(params):
     return on_gait(params)
 
 
-__all__ = ["EVENT_TEXT", "GUARDS", "NAME", "PRESETS", "SECTIONS", "SWITCH_NAME", "TRANSITIONS",
-           "Mode", "breaks", "decode", "encode", "flow", "guard_values", "max_events",
-           "next_break", "phase_breaks", "start", "stored_energy", "switch_before",
-           "switch_time", "walking_start", "zeno_period"]  # fmt: skip
+__all__ = ["EVENT_TEXT", "GUARDS", "NAME", "OPEN_PARAMETERS", "PRESETS", "READINGS", "SECTIONS",
+           "SWITCH_NAME", "TRANSITIONS", "Mode", "breaks", "decode", "encode", "flow",
+           "guard_values", "max_events", "next_break", "phase_breaks", "start",
+           "stored_energy", "switch_before", "switch_time", "walking_start",
+           "zeno_period"]  # fmt: skip
 
 # ---------------------------------------------------------------------------------------
 # Return-map declarations: the forward position, the starts of orbit searches, the
