@@ -1,0 +1,35 @@
+"""The claim atlas: over the readings the paper leaves open, where is the ankle model's
+1.2 m/s gait admissible, stable with foot placement frozen, and through the switch-off?
+
+:mod:`~fowalk.atlas.admissible` (is a gait admissible: a pure function of its orbit
+monitors) and :mod:`~fowalk.atlas.point` (one gait of the atlas: reached, evaluated, its
+multipliers with and without foot placement under every frozen-placement reading) are the
+base the branches, maps, search and driver build on.
+
+May import: :mod:`fowalk.continuation` and everything below it. Not :mod:`fowalk.viz`.
+"""
+
+from fowalk.atlas.admissible import (
+    BANDS,
+    CRITERIA,
+    PUSHOFF_ANGLE_TOL_DEG,
+    Admissibility,
+    Criterion,
+    admissibility,
+    human_measures,
+)
+from fowalk.atlas.point import FROZEN_READINGS, AtlasPoint, PointStatus, evaluate_point
+
+__all__ = [
+    "BANDS",
+    "CRITERIA",
+    "FROZEN_READINGS",
+    "PUSHOFF_ANGLE_TOL_DEG",
+    "Admissibility",
+    "AtlasPoint",
+    "Criterion",
+    "PointStatus",
+    "admissibility",
+    "evaluate_point",
+    "human_measures",
+]

@@ -1,0 +1,521 @@
+"""One point of the claim atlas: the gait of one set of readings, its multipliers with and
+without foot placement, its admissibility and its human-likeness.
+
+:func:`evaluate_point` reaches the gait of ``params`` at an imposed mean speed (the field
+``free``, by default the placement offset ``fp_offset_m``, is the extra unknown) in one of
+two ways, both deterministic:
+
+- without a seed, from the preset's own gait by the homotopy
+  ``continue_gait(start, None, 1.0, toward=changed, free=, speed=)`` (the path ``fowalk
+  orbit`` takes when the requested values have no gait of their own), where ``start`` is
+  the preset with the discrete changes (readings, flags) applied and ``changed`` the
+  continuous ones;
+- with a seed (a neighbouring :class:`AtlasPoint`), by Newton (``correct``) from the
+  seed's unknowns at the new parameters; if that fails, by the homotopy from the seed's
+  parameters (and, across a discrete change, from the preset).
+
+At the gait one :meth:`~fowalk.continuation.gaits.GaitProblem.evaluate` gives the residual,
+the map Jacobian with feedback, the frozen-placement Jacobian of the params' own
+``fp_frozen_reading`` and the monitors. The frozen map of every other reading is the same
+orbit's (the reading changes only what freezing holds fixed, not the orbit): only its
+frozen Jacobian is computed, with ``fp_frozen_reading`` replaced (``fp_frozen_blend`` set
+to 0 for the readings other than ``"com"``, which is the only one it blends).
+
+A failure (no gait at the start, a homotopy that ends before the parameters, a fall, a
+solver that fails) is an :class:`AtlasPoint` with a :class:`PointStatus` and a message,
+never an exception; only bad arguments raise
+(:class:`~fowalk.model.params.ParameterError`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fowalk.atlas.admissible import Admissibility, admissibility, human_measures
+from fowalk.continuation.arclength import continue_branch
+from fowalk.continuation.corrector import correct
+from fowalk.continuation.gaits import GaitProblem, start_point
+from fowalk.model.params import ParameterError
+from fowalk.model.registry import model_of
+from fowalk.stability.orbits import guess_section
+
+__all__ = ["FROZEN_READINGS", "AtlasPoint", "PointStatus", "evaluate_point"]
+
+#: The frozen-placement readings of the walker (``fp_frozen_reading``).
+FROZEN_READINGS = ("com", "stance-foot", "leg-angle")
+
+#: Points of the homotopy from a preset (or a seed) to the parameters before it gives up.
+HOMOTOPY_POINTS = 200
+
+#: Corrector tolerance at the point (scaled residual, as the continuation's default).
+TOL = 1e-10
+
+
+class PointStatus(enum.Enum):
+    """Outcome of :func:`evaluate_point`; ``value`` is the code written to JSON."""
+
+    OK = "ok"
+    NO_GAIT = "no_gait"
+    FELL = "fell"
+    FAILED = "failed"
+
+    @property
+    def message(self) -> str:
+        """General description (the point's ``message`` gives the particular reason)."""
+        return _STATUS_MESSAGES[self]
+
+
+_STATUS_MESSAGES = {
+    PointStatus.OK: "the gait was found and evaluated",
+    PointStatus.NO_GAIT: "no periodic gait at the imposed speed was reached",
+    PointStatus.FELL: "the model falls at these parameters",
+    PointStatus.FAILED: "a solver or method failed",
+}
+
+
+def _modulus(lam: np.ndarray) -> float:
+    return float(np.abs(lam).max()) if np.size(lam) else math.nan
+
+
+@dataclass(frozen=True)
+class AtlasPoint:
+    """A gait of the atlas (:func:`evaluate_point`).
+
+    Attributes
+    ----------
+    settings : tuple of (str, object)
+        The fields that differ from the preset, sorted by name.
+    preset : str
+        The base preset.
+    status : PointStatus
+    message : str
+        The particular reason (or how the gait was reached).
+    free : str
+        The field freed to hold the speed.
+    free_value : float
+        Its value at the gait (nan without a gait).
+    speed_mps, period_s : float
+        Mean speed (m/s) and stride time (s) of the gait.
+    x : ndarray, shape (n,)
+        The unknowns of the gait problem (section coordinates, then ``free``), to seed a
+        neighbour; empty without a gait.
+    names : tuple of str
+        Their names (:attr:`GaitProblem.names`).
+    multipliers : ndarray of complex, shape (m,)
+        The map's multipliers with feedback, by decreasing modulus.
+    frozen_multipliers : dict of str to ndarray of complex
+        The frozen-placement map's multipliers per ``fp_frozen_reading`` at the same orbit.
+    admissibility : Admissibility or None
+        None without a gait.
+    human : dict of str to float
+        :func:`fowalk.atlas.admissible.human_measures`.
+    monitors : dict of str to float
+        The walker's orbit monitors at the gait.
+    frozen_reading : str
+        The point's own ``fp_frozen_reading`` (whose multipliers
+        :attr:`frozen_max_modulus` reads).
+    section : dict
+        The section of ``x``: ``{"name": ..., "options": {...}}``.
+    """
+
+    settings: tuple[tuple[str, object], ...]
+    preset: str
+    status: PointStatus
+    message: str
+    free: str
+    free_value: float
+    speed_mps: float
+    period_s: float
+    x: np.ndarray
+    names: tuple[str, ...]
+    multipliers: np.ndarray
+    frozen_multipliers: dict[str, np.ndarray]
+    admissibility: Admissibility | None
+    human: dict[str, float]
+    monitors: dict[str, float]
+    frozen_reading: str = "com"
+    section: dict = field(default_factory=dict)
+
+    def set_pairs(self) -> list[str]:
+        """The settings as ``--set`` arguments: ``["field=value", ...]``."""
+        return [f"{k}={_fmt(v)}" for k, v in self.settings]
+
+    def params(self):
+        """The point's parameters: the preset with :attr:`settings` applied."""
+        from fowalk.model.registry import preset
+
+        return dataclasses.replace(preset(self.preset), **dict(self.settings))
+
+    @property
+    def ok(self) -> bool:
+        """The gait was found and evaluated."""
+        return self.status is PointStatus.OK
+
+    @property
+    def max_modulus(self) -> float:
+        """Largest multiplier modulus with feedback (nan without a gait)."""
+        return _modulus(self.multipliers)
+
+    @property
+    def frozen_max_modulus(self) -> float:
+        """Largest frozen-map multiplier modulus under the point's own reading (nan if
+        not computed)."""
+        lam = self.frozen_multipliers.get(self.frozen_reading)
+        return math.nan if lam is None else _modulus(lam)
+
+    @property
+    def feedback_stable(self) -> bool:
+        """``max_modulus < 1`` (False without a gait)."""
+        return bool(self.max_modulus < 1.0)
+
+    @property
+    def frozen_stable(self) -> bool:
+        """``frozen_max_modulus < 1`` (False without one)."""
+        return bool(self.frozen_max_modulus < 1.0)
+
+    @property
+    def admissible(self) -> bool:
+        """A gait whose every applicable criterion holds."""
+        return self.admissibility is not None and self.admissibility.ok
+
+    def to_dict(self) -> dict:
+        """Plain data (JSON-able with :func:`fowalk.util.jsonable`)."""
+        return {
+            "settings": dict(self.settings), "set": self.set_pairs(), "preset": self.preset,
+            "status": self.status.value, "message": self.message, "free": self.free,
+            "free_value": self.free_value, "speed_mps": self.speed_mps,
+            "period_s": self.period_s,
+            "x": {k: float(v) for k, v in zip(self.names, self.x, strict=False)},
+            "multipliers": self.multipliers,
+            "frozen_multipliers": dict(self.frozen_multipliers),
+            "frozen_reading": self.frozen_reading, "max_modulus": self.max_modulus,
+            "frozen_max_modulus": self.frozen_max_modulus,
+            "frozen_max_modulus_by_reading": {k: _modulus(v)
+                                              for k, v in self.frozen_multipliers.items()},
+            "feedback_stable": self.feedback_stable, "frozen_stable": self.frozen_stable,
+            "admissible": self.admissible,
+            "admissibility": None if self.admissibility is None else self.admissibility.to_dict(),
+            "human": dict(self.human), "monitors": dict(self.monitors),
+            "section": dict(self.section),
+        }  # fmt: skip
+
+
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+# --------------------------------------------------------------------------- helpers
+def _continuous(f: dataclasses.Field) -> bool:
+    md, r = f.metadata, f.metadata.get("valid")
+    return not ("choices" in md or md.get("bool") or r is None or r.integer)
+
+
+def _diff(params, base) -> dict[str, object]:
+    return {f.name: getattr(params, f.name) for f in dataclasses.fields(params)
+            if getattr(params, f.name) != getattr(base, f.name)}  # fmt: skip
+
+
+def _split(params, changed: dict) -> tuple[dict, dict]:
+    """``changed`` as (discrete, continuous) changes."""
+    kinds = {f.name: _continuous(f) for f in dataclasses.fields(params)}
+    disc = {k: v for k, v in changed.items() if not kinds[k]}
+    return disc, {k: float(v) for k, v in changed.items() if kinds[k]}
+
+
+def _fixed_param(params, free: str) -> str:
+    """A continuous field to stand as the (unused) parameter of a fixed-parameter problem.
+
+    Its value is never changed; it only names the Jacobian's last column. The first
+    continuous field other than ``free`` whose range end does not widen the section.
+    """
+    for f in dataclasses.fields(params):
+        if f.name != free and _continuous(f) and f.name in ("mass_kg", "gravity_mps2"):
+            return f.name
+    return next(f.name for f in dataclasses.fields(params) if f.name != free and _continuous(f))
+
+
+def _eigs(A) -> np.ndarray:
+    if A is None:
+        return np.zeros(0, dtype=complex)
+    lam = np.linalg.eigvals(np.asarray(A, dtype=float)).astype(complex)
+    return lam[np.argsort(-np.abs(lam), kind="stable")]
+
+
+def _onto(names_to: tuple, names_from: tuple, x_from: np.ndarray, fill: np.ndarray) -> np.ndarray:
+    """``x_from`` (named ``names_from``) on the unknowns ``names_to`` (others from ``fill``)."""
+    x = np.array(fill, dtype=float)
+    src = dict(zip(names_from, np.asarray(x_from, dtype=float), strict=False))
+    for i, n in enumerate(names_to):
+        if n in src:
+            x[i] = src[n]
+    return x
+
+
+class _Fail(Exception):
+    """An outcome that ends the evaluation: ``(status, message)``."""
+
+    def __init__(self, status: PointStatus, message: str) -> None:
+        super().__init__(message)
+        self.status, self.message = status, message
+
+
+_KIND = {"fell": PointStatus.FELL, "undefined": PointStatus.NO_GAIT, "failed": PointStatus.FAILED}
+
+#: Exceptions of a computation that become a FAILED status (solvers, methods, numerics).
+_ERRORS = (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError, NotImplementedError)
+
+
+# ------------------------------------------------------------------------------ paths
+class _Context:
+    """What one evaluation needs: the target, its settings and the options."""
+
+    def __init__(self, params, preset, free, speed, engine, frozen_readings) -> None:
+        self.params, self.preset, self.free, self.speed = params, preset, free, speed
+        self.engine, self.frozen_readings = engine, tuple(frozen_readings)
+        self.model = model_of(params)
+        self.base = self.model.preset(preset)
+        self.changed = _diff(params, self.base)
+        self.settings = tuple(sorted(self.changed.items()))
+        self.param = _fixed_param(params, free)
+
+    def problem(self, section) -> GaitProblem:
+        """The fixed-parameter gait problem at the target (section by name and options)."""
+        return GaitProblem(self.params, self.param, section=section, free=self.free,
+                           speed=self.speed, frozen=True, engine=self.engine,
+                           rechart=False, monitors=True)  # fmt: skip
+
+    def homotopy(self, start, toward: dict, section, z0, names0=None):
+        """The unknowns (and section) at the target reached from ``start`` along the
+        homotopy to ``toward``; ``z0`` the start's section state (or ``(x, names)`` with
+        ``names0``)."""
+        kw = dict(free=self.free, speed=self.speed, engine=self.engine, rechart=False,
+                  monitors=False)  # fmt: skip
+        if toward:
+            prob = GaitProblem(start, None, toward=toward, section=section, frozen=False, **kw)
+        else:
+            prob = GaitProblem(start, self.param, section=section, frozen=False, **kw)
+        z = _start_state(prob, z0, names0)
+        try:
+            x0, p0, _ = start_point(prob, z)
+        except RuntimeError as exc:
+            raise _Fail(PointStatus.NO_GAIT, str(exc)) from None
+        if not toward:
+            return x0, prob.names, prob.section
+        branch = continue_branch(prob, x0, p0, p_range=(0.0, 1.0), direction=1,
+                                 max_points=HOMOTOPY_POINTS, detect=())  # fmt: skip
+        last = branch.points[-1] if branch.points else None
+        if last is None or abs(last.p - 1.0) > 1e-9:
+            at = "" if last is None else f" at s = {last.p:.4g}"
+            raise _Fail(PointStatus.NO_GAIT, f"the homotopy toward {sorted(toward)} ended{at}: "
+                        f"{branch.end.value} ({branch.end_message})")  # fmt: skip
+        return last.x, tuple(last.names), prob.section
+
+    def finish(self, section, x_guess, names_guess, how: str) -> AtlasPoint:
+        """Newton at the target from the guess, then the full evaluation."""
+        prob = self.problem(section)
+        p = float(getattr(self.params, self.param))
+        x = _onto(prob.names, names_guess, x_guess, np.zeros(len(prob.names)))
+        u0 = np.append(x / prob.scales, p / prob.param_scale)
+        e_p = np.zeros(u0.size)
+        e_p[-1] = 1.0
+        c = correct(prob, u0, e_p, tol=TOL)
+        if not c.converged:
+            f = c.failure
+            status = _KIND.get(f.kind, PointStatus.FAILED)
+            if status is PointStatus.FAILED and c.diverged:
+                status = PointStatus.NO_GAIT
+            raise _Fail(status, f"Newton at the parameters ({how}): {f.message}")
+        ev = prob.evaluate(c.x, p, jacobian=False, stability=True)
+        if not ev.ok:
+            raise _Fail(_KIND.get(ev.failure.kind, PointStatus.FAILED),
+                        f"the gait could not be evaluated: {ev.failure.message}")  # fmt: skip
+        frozen = self.frozen(prob, c.x, p, ev)
+        period = float(ev.outputs["period_s"])
+        speed = float(ev.outputs["speed_mps"])
+        sec = prob.section
+        return AtlasPoint(
+            settings=self.settings, preset=self.preset, status=PointStatus.OK,
+            message=f"reached {how}", free=self.free, free_value=float(c.x[-1]),
+            speed_mps=speed, period_s=period, x=np.array(c.x, dtype=float),
+            names=tuple(prob.names), multipliers=_eigs(ev.map_jacobian),
+            frozen_multipliers=frozen,
+            admissibility=admissibility(self.params, ev.monitors, period),
+            human=human_measures(self.params, ev.monitors, period, speed),
+            monitors=dict(ev.monitors), frozen_reading=self.own_reading,
+            section={"name": sec.name, "options": dict(sec.options)},
+        )  # fmt: skip
+
+    @property
+    def own_reading(self) -> str:
+        return str(getattr(self.params, "fp_frozen_reading", ""))
+
+    def frozen(self, prob: GaitProblem, x, p, ev) -> dict[str, np.ndarray]:
+        """Frozen multipliers per reading at the orbit (the own one from ``ev``)."""
+        out = {}
+        if ev.frozen_jacobian is None:
+            return out
+        prm = prob.params_at(p, x)
+        z = prob.z_of(x)
+        sec = prob._section(prm)
+        for r in self.frozen_readings:
+            if r == self.own_reading:
+                out[r] = _eigs(ev.frozen_jacobian)
+                continue
+            extra = {} if r == "com" else {"fp_frozen_blend": 0.0}
+            pr = dataclasses.replace(prm, fp_frozen_reading=r, **extra)
+            # only the frozen map changes: the orbit is the same (the reading is not read
+            # with the feedback on), so only its Jacobian is computed
+            out[r] = _eigs(prob._frozen(z, pr, sec))
+        return out
+
+
+def _start_state(prob: GaitProblem, z0, names0):
+    """The start's section state for ``prob`` from ``z0`` (a section state) or from unknowns
+    ``z0`` named ``names0``; coordinates the source lacks are 0 (the start's Newton finds
+    them: a slot a reading adds is set by a reset)."""
+    if z0 is None:
+        return None
+    sec = prob.section
+    if names0 is None:
+        return np.asarray(z0, dtype=float) if len(z0) == sec.dim else None
+    src = dict(zip(names0, np.asarray(z0, dtype=float), strict=False))
+    return np.array([src.get(n, 0.0) for n in sec.names])
+
+
+def _from_preset(ctx: _Context) -> AtlasPoint:
+    disc, cont = _split(ctx.params, ctx.changed)
+    try:
+        start = dataclasses.replace(ctx.base, **disc)
+    except ParameterError as exc:
+        raise _Fail(PointStatus.FAILED, f"the preset with the discrete changes: {exc}") from None
+    try:
+        section, z0 = guess_section(start, None, engine=ctx.engine)
+    except RuntimeError as exc:
+        raise _Fail(PointStatus.NO_GAIT, f"no start gait of preset {ctx.preset!r}"
+                    f"{' with ' + str(disc) if disc else ''}: {exc}") from None  # fmt: skip
+    x, names, sec = ctx.homotopy(start, cont, section, z0, section.names)
+    how = (f"by homotopy from preset {ctx.preset}" if cont
+           else f"from preset {ctx.preset}'s gait")  # fmt: skip
+    if disc:
+        how += f" with {', '.join(f'{k}={_fmt(v)}' for k, v in sorted(disc.items()))}"
+    return ctx.finish(sec, x, names, how)
+
+
+def _from_seed(ctx: _Context, seed: AtlasPoint) -> AtlasPoint:
+    from fowalk.maps.section import Section
+
+    sname = seed.section.get("name")
+    sec = (Section.from_model(ctx.model, sname, ctx.params, **seed.section.get("options", {}))
+           if sname else None)  # fmt: skip
+    try:
+        if sec is None:
+            raise _Fail(PointStatus.FAILED, "the seed has no section")
+        return ctx.finish(sec, seed.x, seed.names, "by Newton from the seed")
+    except (_Fail, *_ERRORS):
+        pass
+    seed_params = dataclasses.replace(seed.params(), **{ctx.free: seed.free_value})
+    disc, cont = _split(ctx.params, _diff(ctx.params, seed_params))
+    if disc:
+        raise _Fail(PointStatus.NO_GAIT, "Newton from the seed failed and a discrete change "
+                    f"({', '.join(sorted(disc))}) has no homotopy from it")  # fmt: skip
+    x, names, hsec = ctx.homotopy(seed_params, cont, sec, seed.x, seed.names)
+    return ctx.finish(hsec, x, names, "by homotopy from the seed")
+
+
+def _check(params, preset, free, speed, engine, frozen_readings, model) -> None:
+    from fowalk.sim.api import ENGINES
+
+    if preset not in model.presets:
+        raise ParameterError(f"preset = {preset!r} is not a preset of model {model.name!r}; "
+                             f"valid: {', '.join(model.presets)}")  # fmt: skip
+    fields = {f.name: f for f in dataclasses.fields(params)}
+    if free not in fields or not _continuous(fields[free]):
+        cont = [n for n, f in fields.items() if _continuous(f)]
+        raise ParameterError(f"free = {free!r} is not a continuous parameter; valid: "
+                             f"{', '.join(cont)}")  # fmt: skip
+    if not (isinstance(speed, int | float) and math.isfinite(speed) and speed > 0):
+        raise ParameterError(f"speed = {speed!r} is not valid; a speed > 0 m/s")
+    if engine not in ENGINES:
+        raise ParameterError(f"engine = {engine!r} is not valid; valid: {', '.join(ENGINES)}")
+    valid = fields["fp_frozen_reading"].metadata["choices"] if "fp_frozen_reading" in fields else ()
+    bad = [r for r in frozen_readings if r not in valid]
+    if bad:
+        raise ParameterError(
+            f"frozen_readings = {tuple(frozen_readings)!r}: {bad} not valid; "
+            f"valid: {', '.join(valid) or 'none (the model has no readings)'}"
+        )
+
+
+def evaluate_point(
+    params,
+    *,
+    preset: str = "case2",
+    seed: AtlasPoint | None = None,
+    free: str = "fp_offset_m",
+    speed: float = 1.2,
+    engine: str = "fast",
+    frozen_readings: tuple[str, ...] = FROZEN_READINGS,
+) -> AtlasPoint:
+    """The gait of ``params`` at mean speed ``speed``, its multipliers and admissibility.
+
+    Parameters
+    ----------
+    params : WalkerParams
+        The parameters (the readings and open parameters set).
+    preset : str
+        The base preset: its gait starts the homotopy, and :attr:`AtlasPoint.settings` are
+        the fields that differ from it.
+    seed : AtlasPoint, optional
+        A neighbouring point whose gait starts Newton (module doc).
+    free : str
+        The continuous field freed to hold the speed.
+    speed : float
+        Imposed mean speed (m/s).
+    engine : {"fast", "reference"}
+    frozen_readings : tuple of str
+        The ``fp_frozen_reading`` values whose frozen multipliers are computed at the orbit.
+
+    Returns
+    -------
+    AtlasPoint
+        Never raises for a failure of the computation: see ``status`` and ``message``.
+
+    Raises
+    ------
+    ParameterError
+        An unknown preset, a ``free`` that is not a continuous field, a bad speed, engine or
+        frozen reading.
+    """
+    model = model_of(params)
+    _check(params, preset, free, speed, engine, frozen_readings, model)
+    ctx = _Context(params, preset, free, float(speed), engine, frozen_readings)
+    try:
+        if seed is not None and seed.ok:
+            try:
+                return _from_seed(ctx, seed)
+            except (_Fail, *_ERRORS):
+                pass  # from the preset, below (deterministic whatever the seed)
+        return _from_preset(ctx)
+    except _Fail as f:
+        return _failed(ctx, f.status, f.message)
+    except _ERRORS as exc:
+        return _failed(ctx, PointStatus.FAILED, f"{type(exc).__name__}: {exc}")
+
+
+def _failed(ctx: _Context, status: PointStatus, message: str) -> AtlasPoint:
+    nan = math.nan
+    return AtlasPoint(
+        settings=ctx.settings, preset=ctx.preset, status=status, message=message,
+        free=ctx.free, free_value=nan, speed_mps=nan, period_s=nan, x=np.zeros(0), names=(),
+        multipliers=np.zeros(0, dtype=complex), frozen_multipliers={}, admissibility=None,
+        human={}, monitors={}, frozen_reading=ctx.own_reading,
+    )  # fmt: skip
