@@ -1,0 +1,71 @@
+"""The switch-off check of an atlas gait (paper Fig. 11)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from fowalk.atlas.point import AtlasPoint, PointStatus
+from fowalk.atlas.switchoff import SwitchOffStatus, switch_off_check
+from fowalk.model.params import ParameterError, preset
+from fowalk.sweeps.switchoff import SETTLE_TOL
+from fowalk.util import dumps
+
+
+def test_bad_input_is_named():
+    p = preset("case2")
+    with pytest.raises(ParameterError, match="after_s"):
+        switch_off_check(p, after_s=0.0)
+    with pytest.raises(ParameterError, match="engine"):
+        switch_off_check(p, engine="warp")
+    with pytest.raises(ParameterError, match="fp_feedback"):
+        switch_off_check(dataclasses.replace(p, fp_feedback=False))
+
+
+def test_point_without_gait_is_a_status():
+    nan = math.nan
+    pt = AtlasPoint(settings=(), preset="case2", status=PointStatus.NO_GAIT, message="why",
+                    free="fp_offset_m", free_value=nan, speed_mps=nan, period_s=nan,
+                    x=np.zeros(0), names=(), multipliers=np.zeros(0, complex),
+                    frozen_multipliers={}, admissibility=None, human={}, monitors={})  # fmt: skip
+    c = switch_off_check(pt)
+    assert c.status is SwitchOffStatus.NO_GAIT and not c.passed and "why" in c.message
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("reading", ["com", "stance-foot"])
+def test_case2_frozen_unstable_does_not_pass(reading):
+    # Case 2's frozen map has max|lambda| = 1.31 (the claim table): a placement frozen 1 cm
+    # off the orbit's value leaves the orbit and does not settle back onto it
+    p = dataclasses.replace(preset("case2"), fp_frozen_reading=reading)
+    c = switch_off_check(p, before_s=5.0, after_s=40.0)
+    assert c.status is SwitchOffStatus.NOT_PASSED, c.message
+    assert [b.name for b in c.branches] == ["control", "frozen", "frozen-", "frozen+"]
+    control = c.branches[0]
+    # the control keeps the feedback: it walks on the orbit (1.1953 m/s, the claim table's
+    # case 2 speed) to the experiment's settling tolerance
+    assert control.walking and control.settled
+    assert control.speed_mps == pytest.approx(1.19533, abs=SETTLE_TOL)
+    assert not all(b.walking and b.settled for b in c.branches[2:])
+    # at offset 0 the held value is the orbit's own under either reading, so the walk
+    # starts on the orbit (~1e-10 off) and leaves it by max|lambda| per stride
+    assert c.frozen_reading == reading
+    frozen = c.branches[1]
+    if reading == "com":
+        # max|lambda| = 1.31: ~1e-6 m/s after the 35 strides of 40 s, far below the
+        # settling tolerance
+        assert frozen.walking and frozen.settled
+        assert frozen.speed_mps == pytest.approx(control.speed_mps, abs=SETTLE_TOL)
+    else:
+        # the stance-foot map's max|lambda| is 2.1 (evaluate_point at 1.2 m/s): from 1e-10 it
+        # falls too, but after log(0.1 / 1e-10) / log(0.1 / 0.01) = 9 times as many strides
+        # as from 1 cm (measured: 37.8 s against 3.6 and 5.7 s); a held value off by a
+        # centimetre or more would fall as early as the offset branches
+        last = max(b.fell_after_s for b in c.branches[2:])
+        assert not frozen.walking and frozen.fell_after_s >= 3 * last
+    d = json.loads(dumps(c.to_dict()))
+    assert d["status"] == "not_passed" and d["passed"] is False
