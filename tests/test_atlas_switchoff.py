@@ -69,3 +69,19 @@ def test_case2_frozen_unstable_does_not_pass(reading):
         assert not frozen.walking and frozen.fell_after_s >= 3 * last
     d = json.loads(dumps(c.to_dict()))
     assert d["status"] == "not_passed" and d["passed"] is False
+
+
+@pytest.mark.slow
+def test_from_an_atlas_point_walks_its_own_orbit():
+    from fowalk.atlas.point import evaluate_point
+
+    pt = evaluate_point(preset("case2"), speed=1.2)
+    assert pt.ok, pt.message
+    c = switch_off_check(pt, before_s=5.0, after_s=20.0)
+    assert c.status in (SwitchOffStatus.PASSED, SwitchOffStatus.NOT_PASSED), c.message
+    # the walk starts on the point's own orbit (1.2 m/s at fp_offset_m = -0.0026, not the
+    # preset's 1.1953 m/s): before and after the switch with feedback it stays there
+    assert c.speed_before_mps == pytest.approx(1.2, abs=SETTLE_TOL)
+    assert c.branches[0].settled
+    assert c.branches[0].speed_mps == pytest.approx(1.2, abs=SETTLE_TOL)
+    assert c.frozen_values["fp_frozen_dx_m"] == pytest.approx(c.report["orbit"]["frozen_dx_m"])

@@ -110,3 +110,19 @@ def test_case2_estimates_agree():
     assert sorted(s.rank for s in out) == [1, 2, 3, 4]
     by_rank = sorted(out, key=lambda s: s.rank)
     assert [abs(s.scaled) for s in by_rank] == sorted((abs(s.scaled) for s in out), reverse=True)
+
+
+@pytest.mark.slow
+def test_case2_from_an_atlas_point():
+    from fowalk.atlas.point import evaluate_point
+    from fowalk.model.params import preset
+
+    pt = evaluate_point(preset("case2"), speed=1.2, frozen_readings=("com",))
+    assert pt.ok, pt.message
+    (a,) = sensitivities(pt, fields=("ka_ss_Nmprad",))
+    (b,) = sensitivities(preset("case2"), fields=("ka_ss_Nmprad",))
+    # the same gait reached two ways (evaluate_point's Newton, design_gait's): the same
+    # multiplier and derivative to the Newton tolerance over the step (1e-10 / 0.68 in
+    # |lambda| per N m/rad, well inside either record's error bound)
+    assert abs(a.multiplier - b.multiplier) <= 1e-7
+    assert abs(a.eig - b.eig) <= a.error + b.error

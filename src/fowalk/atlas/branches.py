@@ -92,7 +92,7 @@ class AtlasBranch:
     points : tuple of AtlasPoint
         One per branch point, in the branch's order.
     branch : Branch
-        The underlying branch (for :func:`fowalk.viz.continuation.draw_branch` and
+        The underlying branch (for :func:`fowalk.viz.branches.draw_branch` and
         :mod:`fowalk.continuation.storage`); empty, ended ``corrector_failed``, without a
         start.
     """
