@@ -52,6 +52,10 @@ FROZEN_READINGS = ("com", "stance-foot", "leg-angle")
 #: Points of the homotopy from a preset (or a seed) to the parameters before it gives up.
 HOMOTOPY_POINTS = 200
 
+#: Relative speed error below which Newton restores the imposed speed directly (above it,
+#: the free field is continued to the speed first).
+SPEED_NEWTON = 0.01
+
 #: Corrector tolerance at the point (scaled residual, as the continuation's default).
 TOL = 1e-10
 
@@ -260,6 +264,51 @@ def _onto(names_to: tuple, names_from: tuple, x_from: np.ndarray, fill: np.ndarr
     return x
 
 
+def _key(x, p) -> tuple:
+    return float(p), np.asarray(x, dtype=float).tobytes()
+
+
+class _Charted(GaitProblem):
+    """A :class:`GaitProblem` that remembers which chart (section) evaluated each point.
+
+    The continuation moves a stroboscopic section away from the orbit's events
+    (:meth:`GaitProblem.rechart`) and keeps the new chart to itself; the branch's points
+    carry only their unknowns. Every chart is a shallow copy of this problem, so they share
+    ``charts_seen``: ``(p, x) -> chart`` of the points evaluated with stability (the
+    accepted ones among them), from which the homotopy's last point gets its section.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.charts_seen: dict[tuple, GaitProblem] = {}
+
+    def evaluate(self, x, p, *, jacobian: bool = True, stability: bool = True):
+        ev = super().evaluate(x, p, jacobian=jacobian, stability=stability)
+        if stability and ev.ok:
+            seen = self.charts_seen
+            seen[_key(x, p)] = self
+            while len(seen) > 64:  # the last accepted point is among the latest
+                seen.pop(next(iter(seen)))
+        return ev
+
+
+def _follow(prob: _Charted, x0, p0, p_range, direction, *, stop=None):
+    """``continue_branch`` from ``(x0, p0)``: its last point, that point's chart and the
+    branch (``stop(point)`` a reason to end it there, as the engine's callback)."""
+    chart = [prob]
+
+    def accepted(point):
+        chart[0] = prob.charts_seen.get(_key(point.x, point.p), chart[0])
+        return None if stop is None else stop(point)
+
+    branch = continue_branch(prob, x0, p0, p_range=tuple(p_range), direction=direction,
+                             detect=(), max_points=HOMOTOPY_POINTS, callback=accepted)  # fmt: skip
+    if not branch.points:
+        raise _Fail(PointStatus.NO_GAIT, f"no start of the branch in {prob.param}: "
+                    f"{branch.end.value} ({branch.end_message})")  # fmt: skip
+    return branch.points[-1], chart[0], branch
+
+
 class _Fail(Exception):
     """An outcome that ends the evaluation: ``(status, message)``."""
 
@@ -293,37 +342,127 @@ class _Context:
                            speed=self.speed, frozen=True, engine=self.engine,
                            rechart=False, monitors=True)  # fmt: skip
 
-    def homotopy(self, start, toward: dict, section, z0, names0=None):
-        """The unknowns (and section) at the target reached from ``start`` along the
-        homotopy to ``toward``; ``z0`` the start's section state (or ``(x, names)`` with
-        ``names0``)."""
-        kw = dict(free=self.free, speed=self.speed, engine=self.engine, rechart=False,
-                  monitors=False)  # fmt: skip
+    def homotopy(self, start, toward: dict, section, z0, names0=None, *, hold_speed=True):
+        """The unknowns, their names and the section at the target reached from ``start``
+        along the homotopy to ``toward``; ``z0`` the start's section state named
+        ``names0`` (the section's names by default).
+
+        ``hold_speed``: the speed is held along the path by the free field; else the free
+        field keeps the start's value and the speed drifts (:meth:`restore_speed`).
+        """
+        toward = {k: v for k, v in toward.items() if k != self.free}
+        kw = dict(engine=self.engine, monitors=False, frozen=False, section=section)
+        if hold_speed:
+            kw.update(free=self.free, speed=self.speed)
         if toward:
-            prob = GaitProblem(start, None, toward=toward, section=section, frozen=False, **kw)
+            prob = _Charted(start, None, toward=toward, **kw)
         else:
-            prob = GaitProblem(start, self.param, section=section, frozen=False, **kw)
+            prob = _Charted(start, self.param, **kw)
         z = _start_state(prob, z0, names0)
         try:
             x0, p0, _ = start_point(prob, z)
         except RuntimeError as exc:
             raise _Fail(PointStatus.NO_GAIT, str(exc)) from None
-        if not toward:
-            return x0, prob.names, prob.section
-        branch = continue_branch(prob, x0, p0, p_range=(0.0, 1.0), direction=1,
-                                 max_points=HOMOTOPY_POINTS, detect=())  # fmt: skip
-        last = branch.points[-1] if branch.points else None
-        if last is None or abs(last.p - 1.0) > 1e-9:
-            at = "" if last is None else f" at s = {last.p:.4g}"
-            raise _Fail(PointStatus.NO_GAIT, f"the homotopy toward {sorted(toward)} ended{at}: "
-                        f"{branch.end.value} ({branch.end_message})")  # fmt: skip
-        return last.x, tuple(last.names), prob.section
+        chart = prob
+        if toward:
+            last, chart, branch = _follow(prob, x0, p0, (0.0, 1.0), 1)
+            if abs(last.p - 1.0) > 1e-9:
+                raise _Fail(PointStatus.NO_GAIT,
+                            f"the homotopy toward {sorted(toward)}"
+                            f"{' at the imposed speed' if hold_speed else ''} ended at s = "
+                            f"{last.p:.4g}: {branch.end.value} ({branch.end_message})")  # fmt: skip
+            x0 = last.x
+        x, names = np.asarray(x0, dtype=float), tuple(chart.names)
+        if not hold_speed:
+            x, names = np.append(x, float(getattr(start, self.free))), (*names, self.free)
+        return x, names, chart.section
+
+    def restore_speed(self, x, names, section):
+        """From a gait of the target at another speed (``x`` named ``names``, the free
+        field last), the branch in the free field to where the speed crosses the imposed
+        one: that point's unknowns, names and section (Newton at the speed follows)."""
+        c0 = float(x[list(names).index(self.free)])
+        base = dataclasses.replace(self.params, **{self.free: c0})
+        prob = _Charted(base, self.free, section=section, engine=self.engine, monitors=False,
+                        frozen=False)  # fmt: skip
+        x0 = _onto(prob.names, names, x, np.zeros(len(prob.names)))
+        ev = prob.evaluate(x0, c0, jacobian=False, stability=False)
+        if not ev.ok:
+            raise _Fail(
+                _KIND.get(ev.failure.kind, PointStatus.FAILED),
+                f"the gait before the speed is restored: {ev.failure.message}",
+            )
+        v0 = float(ev.outputs["speed_mps"])
+        if abs(v0 - self.speed) <= SPEED_NEWTON * self.speed:
+            return x, names, section
+        side = math.copysign(1.0, v0 - self.speed)
+
+        def crossed(point):  # stop at the first point past the imposed speed
+            return "crossed" if side * (point.outputs["speed_mps"] - self.speed) <= 0 else None
+
+        why = []
+        for direction in (1, -1):
+            last, chart, branch = _follow(prob, x0, c0, prob.p_range, direction, stop=crossed)
+            if branch.end_message == "crossed":
+                return (np.append(last.x, last.p), (*chart.names, self.free), chart.section)
+            why.append(f"{self.free} {'up' if direction > 0 else 'down'} from {c0:.4g}: "
+                       f"{branch.end.value} at {last.p:.4g} ({branch.end_message}), speed "
+                       f"{last.outputs.get('speed_mps', math.nan):.4g} m/s")  # fmt: skip
+        raise _Fail(PointStatus.NO_GAIT, f"the gait at {v0:.4g} m/s does not reach "
+                    f"{self.speed:g} m/s along {self.free}: {'; '.join(why)}")  # fmt: skip
+
+    def reach(self, start, toward: dict, section, z0, names0, how: str) -> AtlasPoint:
+        """:meth:`finish` after a homotopy from ``start``: first with the free field at
+        the start's value (the path ``fowalk orbit`` takes) and the speed restored along
+        the free field at the end (:meth:`restore_speed`), then, if that fails, with the
+        speed held along the path."""
+        try:
+            x, names, sec = self.homotopy(start, toward, section, z0, names0, hold_speed=False)
+            x, names, sec = self.restore_speed(x, names, sec)
+            return self.finish(sec, x, names, how)
+        except _Fail as exc:
+            first = exc.message
+        try:
+            x, names, sec = self.homotopy(start, toward, section, z0, names0, hold_speed=True)
+        except _Fail as exc:
+            raise _Fail(exc.status, f"{first}; {exc.message}") from None
+        return self.finish(sec, x, names, how + " at the imposed speed")
 
     def finish(self, section, x_guess, names_guess, how: str) -> AtlasPoint:
         """Newton at the target from the guess, then the full evaluation."""
         prob = self.problem(section)
         p = float(getattr(self.params, self.param))
-        x = _onto(prob.names, names_guess, x_guess, np.zeros(len(prob.names)))
+        fill = np.zeros(len(prob.names))
+        fill[-1] = float(getattr(self.params, self.free))
+        x = _onto(prob.names, names_guess, x_guess, fill)
+        x = self.newton(prob, x, p, how)
+        ev = prob.evaluate(x, p, jacobian=False, stability=True)
+        if not ev.ok:
+            raise _Fail(_KIND.get(ev.failure.kind, PointStatus.FAILED),
+                        f"the gait could not be evaluated: {ev.failure.message}")  # fmt: skip
+        frozen = self.frozen(prob, x, p, ev)
+        period = float(ev.outputs["period_s"])
+        speed = float(ev.outputs["speed_mps"])
+        sec = prob.section
+        return AtlasPoint(
+            settings=self.settings, preset=self.preset, status=PointStatus.OK,
+            message=f"reached {how}", free=self.free, free_value=float(x[-1]),
+            speed_mps=speed, period_s=period, x=np.array(x, dtype=float),
+            names=tuple(prob.names), multipliers=_eigs(ev.map_jacobian),
+            frozen_multipliers=frozen,
+            admissibility=admissibility(self.params, ev.monitors, period),
+            human=human_measures(self.params, ev.monitors, period, speed),
+            monitors=dict(ev.monitors), frozen_reading=self.own_reading,
+            section={"name": sec.name, "options": dict(sec.options)},
+        )  # fmt: skip
+
+    @staticmethod
+    def newton(prob: GaitProblem, x: np.ndarray, p: float, how: str) -> np.ndarray:
+        """The gait's unknowns by Newton at fixed ``p`` from ``x`` (``x`` itself if its
+        residual is already within :data:`TOL`: the end of a homotopy or a start orbit)."""
+        r = prob.evaluate(x, p, jacobian=False, stability=False)
+        if r.ok and float(np.max(np.abs(r.residual / prob.scales))) <= TOL:
+            return x
         u0 = np.append(x / prob.scales, p / prob.param_scale)
         e_p = np.zeros(u0.size)
         e_p[-1] = 1.0
@@ -334,25 +473,7 @@ class _Context:
             if status is PointStatus.FAILED and c.diverged:
                 status = PointStatus.NO_GAIT
             raise _Fail(status, f"Newton at the parameters ({how}): {f.message}")
-        ev = prob.evaluate(c.x, p, jacobian=False, stability=True)
-        if not ev.ok:
-            raise _Fail(_KIND.get(ev.failure.kind, PointStatus.FAILED),
-                        f"the gait could not be evaluated: {ev.failure.message}")  # fmt: skip
-        frozen = self.frozen(prob, c.x, p, ev)
-        period = float(ev.outputs["period_s"])
-        speed = float(ev.outputs["speed_mps"])
-        sec = prob.section
-        return AtlasPoint(
-            settings=self.settings, preset=self.preset, status=PointStatus.OK,
-            message=f"reached {how}", free=self.free, free_value=float(c.x[-1]),
-            speed_mps=speed, period_s=period, x=np.array(c.x, dtype=float),
-            names=tuple(prob.names), multipliers=_eigs(ev.map_jacobian),
-            frozen_multipliers=frozen,
-            admissibility=admissibility(self.params, ev.monitors, period),
-            human=human_measures(self.params, ev.monitors, period, speed),
-            monitors=dict(ev.monitors), frozen_reading=self.own_reading,
-            section={"name": sec.name, "options": dict(sec.options)},
-        )  # fmt: skip
+        return np.asarray(c.x, dtype=float)
 
     @property
     def own_reading(self) -> str:
@@ -402,12 +523,14 @@ def _from_preset(ctx: _Context) -> AtlasPoint:
     except RuntimeError as exc:
         raise _Fail(PointStatus.NO_GAIT, f"no start gait of preset {ctx.preset!r}"
                     f"{' with ' + str(disc) if disc else ''}: {exc}") from None  # fmt: skip
-    x, names, sec = ctx.homotopy(start, cont, section, z0, section.names)
     how = (f"by homotopy from preset {ctx.preset}" if cont
            else f"from preset {ctx.preset}'s gait")  # fmt: skip
     if disc:
         how += f" with {', '.join(f'{k}={_fmt(v)}' for k, v in sorted(disc.items()))}"
-    return ctx.finish(sec, x, names, how)
+    if not cont:  # the start's own gait at the imposed speed (design_gait)
+        x, names, sec = ctx.homotopy(start, {}, section, z0, section.names)
+        return ctx.finish(sec, x, names, how)
+    return ctx.reach(start, cont, section, z0, section.names, how)
 
 
 def _from_seed(ctx: _Context, seed: AtlasPoint) -> AtlasPoint:
@@ -427,8 +550,7 @@ def _from_seed(ctx: _Context, seed: AtlasPoint) -> AtlasPoint:
     if disc:
         raise _Fail(PointStatus.NO_GAIT, "Newton from the seed failed and a discrete change "
                     f"({', '.join(sorted(disc))}) has no homotopy from it")  # fmt: skip
-    x, names, hsec = ctx.homotopy(seed_params, cont, sec, seed.x, seed.names)
-    return ctx.finish(hsec, x, names, "by homotopy from the seed")
+    return ctx.reach(seed_params, cont, sec, seed.x, seed.names, "by homotopy from the seed")
 
 
 def _check(params, preset, free, speed, engine, frozen_readings, model) -> None:
