@@ -75,3 +75,26 @@ def test_branch_points_are_atlas_points(tmp_path):
     write_branch(tmp_path / "b.nc", b.branch, preset("case2"))
     back = load_branch(tmp_path / "b.nc")
     assert np.allclose(back.p, b.p, rtol=0, atol=0)
+
+
+@pytest.mark.slow
+def test_frozen_blend_branch_ends_at_the_stance_foot_reading():
+    from fowalk.atlas.point import evaluate_point
+
+    (b,) = reading_branches("case2", targets=["fp_frozen_blend"])
+    # a blend at 0 has the parameter scale 0.01: the branch's step is widened so that it
+    # reaches 1 within the default number of points
+    assert b.status is BranchStatus.OK and b.end.value == "completed", b.message
+    assert b.reached == 1.0
+    # the blend changes only what freezing holds: the orbit and the feedback map are the
+    # same at every point (Newton to 1e-10 in the scaled unknowns; FD multipliers ~1e-7)
+    x0 = b.points[0].x
+    for q in b.points:
+        assert np.allclose(q.x, x0, rtol=0, atol=1e-8)
+        assert q.max_modulus == pytest.approx(b.points[0].max_modulus, abs=1e-6)
+    # and its end is the stance-foot reading (the same runtime values): the frozen
+    # multipliers evaluate_point computes for that reading at the same gait
+    pt = evaluate_point(preset("case2"), frozen_readings=("stance-foot",))
+    end = b.points[-1].frozen_multipliers["com"]
+    assert np.allclose(np.abs(end)[:3], np.abs(pt.frozen_multipliers["stance-foot"])[:3],
+                       rtol=0, atol=1e-6)  # fmt: skip

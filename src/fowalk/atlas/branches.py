@@ -46,6 +46,9 @@ __all__ = ["AtlasBranch", "BranchStatus", "branch_targets", "reading_branch", "r
 
 #: Default number of points per branch.
 MAX_POINTS = 80
+#: A step of a branch covers at most this fraction of its interval, or the engine's own
+#: ``ds_max`` if that is larger (:func:`reading_branch`).
+STEPS_PER_INTERVAL = 50
 
 _ERRORS = (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError, NotImplementedError)
 
@@ -315,10 +318,15 @@ def reading_branch(
                            **head)  # fmt: skip
     prob.__class__ = _Charted  # the same object, which now also notes its sections
     prob._charts = {}
+    # The arclength is in p / param_scale, and param_scale is 1 % of the range for a
+    # parameter at 0 (a blend): at the engine's ds_max = 0.2 such a branch moves 0.002 per
+    # step, 500 points to its end. Where the gait barely changes, let a step cover up to
+    # 1/50 of the interval instead (the corrector still shortens it where the gait bends).
+    ds_max = max(0.2, abs(p_to - p0) / (STEPS_PER_INTERVAL * prob.param_scale))
     try:
         br = continue_branch(prob, x0, p0, p_range=(min(p0, p_to), max(p0, p_to)),
-                             direction=1 if p_to > p0 else -1,
-                             max_points=int(max_points))  # fmt: skip
+                             direction=1 if p_to > p0 else -1, ds=0.1 * ds_max,
+                             ds_max=ds_max, max_points=int(max_points))  # fmt: skip
     except _ERRORS as exc:
         return AtlasBranch(status=BranchStatus.FAILED, message=f"{type(exc).__name__}: {exc}",
                            **head)  # fmt: skip
