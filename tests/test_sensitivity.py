@@ -83,6 +83,20 @@ def test_failure_is_a_status():
     assert s.message and math.isnan(s.eig)
 
 
+def test_bad_input_is_named():
+    from fowalk.model.params import ParameterError, preset
+
+    p = preset("case2")
+    with pytest.raises(ParameterError, match="fp_offset_m"):
+        sensitivities(p, fields=("fp_offset_m",))  # it holds the speed
+    with pytest.raises(ParameterError, match="h = 0.5"):
+        sensitivities(p, fields=("foot_length_m",), h=0.5)
+    with pytest.raises(ParameterError, match="ankle_reading"):
+        sensitivities(p, fields=("ankle_reading",))  # a choice, not a number
+    with pytest.raises(ParameterError, match="step"):
+        sensitivity_of(henon(0.2, 0.3), np.zeros(2), 0.2, 0.1, bounds=(0.0, 0.3))
+
+
 @pytest.mark.slow
 def test_case2_estimates_agree():
     from fowalk.model.params import preset

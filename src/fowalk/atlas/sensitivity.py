@@ -408,38 +408,38 @@ def sensitivities(
     if not (math.isfinite(rel) and 0 < rel < 0.1):
         raise ParameterError(f"h = {h!r} is not valid; valid range (0, 0.1)")
     reading = str(getattr(base_params, "fp_frozen_reading", ""))
-    out = []
+    if not fields:
+        return ()
     try:
-        if not fields:
-            return ()
         prm, section, xb, names = _base(point_or_params, free, speed, fields[0], engine)
+        base_fail = None
     except _Fail as f:
         base_fail = f
     except _ERRORS as exc:
         base_fail = _Fail(SensitivityStatus.FAILED, f"{type(exc).__name__}: {exc}")
-    else:
-        base_fail = None
+    out = []
     for name in fields:
         width = widths.get(name, math.nan)
         p0 = float(getattr(base_params, name))
-        scale = width if math.isfinite(width) else max(abs(p0), 1e-2)
-        step = rel * scale
+        step = rel * (width if math.isfinite(width) else max(abs(p0), 1e-2))
+
+        def failed(status: SensitivityStatus, message: str, name=name, p0=p0, step=step,
+                   width=width) -> Sensitivity:  # fmt: skip
+            nan = math.nan
+            return Sensitivity(name, p0, step, "", complex(nan), nan, nan, nan, nan, width, nan,
+                               None, reading, status, message)  # fmt: skip
+
         if base_fail is not None:
-            out.append(Sensitivity(name, p0, step, "", complex(math.nan), math.nan, math.nan,
-                                   math.nan, math.nan, width, math.nan, None, reading,
-                                   base_fail.status, base_fail.message))  # fmt: skip
+            out.append(failed(base_fail.status, base_fail.message))
             continue
         try:
             prob = GaitProblem(prm, name, section=section, free=free, speed=speed,
                                engine=engine, rechart=False, monitors=False)  # fmt: skip
-        except (ParameterError, ValueError) as exc:
-            out.append(Sensitivity(name, p0, step, "", complex(math.nan), math.nan, math.nan,
-                                   math.nan, math.nan, width, math.nan, None, reading,
-                                   SensitivityStatus.FAILED, str(exc)))  # fmt: skip
-            continue
-        x0 = _onto(prob.names, names, xb)
-        out.append(sensitivity_of(prob, x0, p0, step, bounds=ranges[name], width=width,
-                                  frozen_reading=reading))  # fmt: skip
+            x0 = _onto(prob.names, names, xb)
+            out.append(sensitivity_of(prob, x0, p0, step, bounds=ranges[name], width=width,
+                                      frozen_reading=reading))  # fmt: skip
+        except (ParameterError, ValueError) as exc:  # e.g. no room for the stencil
+            out.append(failed(SensitivityStatus.FAILED, str(exc)))
     ranked = sorted((s for s in out if s.ok and math.isfinite(s.scaled)),
                     key=lambda s: -abs(s.scaled))  # fmt: skip
     rank = {s.field: i + 1 for i, s in enumerate(ranked)}
