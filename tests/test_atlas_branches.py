@@ -45,7 +45,8 @@ def test_branch_points_are_atlas_points(tmp_path):
     from fowalk.atlas.point import evaluate_point
     from fowalk.continuation.storage import load_branch, write_branch
 
-    (b,) = reading_branches("case2", targets=[("foot_length_m", 0.30)], max_points=12)
+    (b,) = reading_branches("case2", targets=[("foot_length_m", 0.30)], max_points=12,
+                            frozen_readings=("com", "stance-foot"))  # fmt: skip
     assert b.status is BranchStatus.OK, b.message
     assert len(b.points) == len(b.branch.points) >= 3
     first = b.points[0]
@@ -62,9 +63,11 @@ def test_branch_points_are_atlas_points(tmp_path):
     # a point's unknowns and section seed evaluate_point, whose Newton from them lands on
     # the same gait: the same frozen multipliers to the FD noise (about 1e-7, gaits module)
     q = b.points[-1]
-    again = evaluate_point(q.params(), seed=q, frozen_readings=("com",))
+    again = evaluate_point(q.params(), seed=q, frozen_readings=("com", "stance-foot"))
     assert again.ok and "seed" in again.message, again.message
-    assert again.frozen_max_modulus == pytest.approx(q.frozen_max_modulus, abs=1e-6)
+    for r in ("com", "stance-foot"):
+        lam, lam2 = np.abs(q.frozen_multipliers[r]), np.abs(again.frozen_multipliers[r])
+        assert lam[0] == pytest.approx(lam2[0], abs=1e-6), r
     assert again.free_value == pytest.approx(q.free_value, abs=1e-8)
     # frozen boundaries sit where the points' frozen max|lambda| crosses 1
     for s in b.frozen_boundaries:

@@ -211,14 +211,31 @@ class _Charted(GaitProblem):
     def evaluate(self, x, p, *, jacobian: bool = True, stability: bool = True):
         ev = super().evaluate(x, p, jacobian=jacobian, stability=stability)
         if stability and ev.ok:
-            chart = {"name": self._sec_name, "options": dict(self._sec_opts)}
-            self._charts[(float(p), np.asarray(x, dtype=float).tobytes())] = chart
-            self._charts.setdefault(float(p), chart)
+            self._charts[(float(p), np.asarray(x, dtype=float).tobytes())] = self
+            self._charts.setdefault(float(p), self)
         return ev
 
-    def chart(self, x, p) -> dict:
+    def chart(self, x, p) -> _Charted:
+        """The problem (chart) the point ``(x, p)`` was evaluated on."""
         key = (float(p), np.asarray(x, dtype=float).tobytes())
-        return self._charts.get(key) or self._charts.get(float(p)) or {}
+        return self._charts.get(key) or self._charts.get(float(p)) or self
+
+
+def _other_frozen(q: GaitProblem, x, p, readings, own: str) -> dict[str, np.ndarray]:
+    """Frozen multipliers of the other ``readings`` at the orbit ``(x, p)`` of chart ``q``:
+    only the frozen map changes (the reading is not read with the feedback on)."""
+    out = {}
+    prm = q.params_at(p, x)
+    z, sec = q.z_of(x), q._section(prm)
+    for r in readings:
+        if r == own:
+            continue
+        extra = {} if r == "com" else {"fp_frozen_blend": 0.0}  # it blends com only
+        A = q._frozen(z, dataclasses.replace(prm, fp_frozen_reading=r, **extra), sec)
+        if A is not None:
+            lam = np.linalg.eigvals(A).astype(complex)
+            out[r] = lam[np.argsort(-np.abs(lam), kind="stable")]
+    return out
 
 
 def branch_targets(params) -> list[tuple[str, float, str]]:
@@ -238,8 +255,13 @@ def branch_targets(params) -> list[tuple[str, float, str]]:
     return out
 
 
-def _point(base, preset: str, free: str, prob: _Charted, bp, reading: str) -> AtlasPoint:
+def _point(base, preset: str, free: str, prob: _Charted, bp, reading: str,
+           readings: tuple[str, ...]) -> AtlasPoint:  # fmt: skip
     prm = prob.params_at(bp.p, bp.x)
+    q = prob.chart(bp.x, bp.p)
+    frozen = {reading: bp.frozen_multipliers} if bp.frozen_multipliers.size else {}
+    if frozen and readings:
+        frozen.update(_other_frozen(q, bp.x, bp.p, readings, reading))
     changed = {f.name: getattr(prm, f.name) for f in dataclasses.fields(prm)
                if f.name != free and getattr(prm, f.name) != getattr(base, f.name)}  # fmt: skip
     period = float(bp.outputs.get("period_s", math.nan))
@@ -249,11 +271,11 @@ def _point(base, preset: str, free: str, prob: _Charted, bp, reading: str) -> At
         message=f"branch point at {prob.param} = {bp.p:.10g}", free=free,
         free_value=float(bp.x[-1]), speed_mps=speed, period_s=period,
         x=np.array(bp.x, dtype=float), names=tuple(bp.names), multipliers=bp.multipliers,
-        frozen_multipliers=({reading: bp.frozen_multipliers} if bp.frozen_multipliers.size
-                            else {}),
+        frozen_multipliers=frozen,
         admissibility=admissibility(prm, bp.monitors, period),
         human=human_measures(prm, bp.monitors, period, speed), monitors=dict(bp.monitors),
-        frozen_reading=reading, section=prob.chart(bp.x, bp.p),
+        frozen_reading=reading,
+        section={"name": q.section.name, "options": dict(q.section.options)},
     )  # fmt: skip
 
 
@@ -267,6 +289,7 @@ def reading_branch(
     free: str = "fp_offset_m",
     max_points: int = MAX_POINTS,
     engine: str = "fast",
+    frozen_readings: tuple[str, ...] = (),
     start: tuple | None = None,
     params=None,
 ) -> AtlasBranch:
@@ -282,7 +305,7 @@ def reading_branch(
         The other end of the interval.
     kind : str
         Recorded (``"blend"``, ``"open_parameter"``).
-    speed, free, max_points, engine
+    speed, free, max_points, engine, frozen_readings
         As for :func:`reading_branches`.
     start : (Section, ndarray), optional
         The preset gait's section and state there (a guess: the start is solved again at
@@ -330,7 +353,12 @@ def reading_branch(
     except _ERRORS as exc:
         return AtlasBranch(status=BranchStatus.FAILED, message=f"{type(exc).__name__}: {exc}",
                            **head)  # fmt: skip
-    pts = tuple(_point(base, preset, free, prob, q, reading) for q in br.points)
+    try:
+        pts = tuple(_point(base, preset, free, prob, q, reading, tuple(frozen_readings))
+                    for q in br.points)  # fmt: skip
+    except _ERRORS as exc:  # a frozen map of another reading that cannot be computed
+        return AtlasBranch(status=BranchStatus.FAILED, message=f"{type(exc).__name__}: {exc}",
+                           branch=br, **head)  # fmt: skip
     msg = f"{br.end.value}: {br.end_message}"
     return AtlasBranch(status=BranchStatus.OK, message=msg, points=pts, branch=br, **head)
 
@@ -343,6 +371,7 @@ def reading_branches(
     free: str = "fp_offset_m",
     max_points: int = MAX_POINTS,
     engine: str = "fast",
+    frozen_readings: tuple[str, ...] = (),
 ) -> list[AtlasBranch]:
     """The atlas's one-parameter branches from the gait of ``preset`` (module doc).
 
@@ -360,6 +389,10 @@ def reading_branches(
     max_points : int
         Points per branch.
     engine : {"fast", "reference"}
+    frozen_readings : tuple of str
+        Other ``fp_frozen_reading`` values whose frozen multipliers are also computed at
+        every point (the same orbit, only the frozen map changes; about two frozen
+        Jacobians more per point each). By default only the gait's own reading.
 
     Returns
     -------
@@ -401,5 +434,6 @@ def reading_branches(
                             BranchStatus.NO_START, f"no gait of preset {preset!r}: {exc}")
                 for f, to, k in chosen]  # fmt: skip
     return [reading_branch(preset, f, to, kind=k, speed=speed, free=free,
-                           max_points=max_points, engine=engine, start=start, params=base)
+                           max_points=max_points, engine=engine,
+                           frozen_readings=frozen_readings, start=start, params=base)
             for f, to, k in chosen]  # fmt: skip
