@@ -101,6 +101,9 @@ def test_seeded_neighbour_equals_the_homotopy_from_the_preset():
     np.testing.assert_allclose(seeded.x, fresh.x, rtol=0, atol=1e-8)
     assert seeded.frozen_max_modulus == pytest.approx(fresh.frozen_max_modulus, abs=FD_TOL)
     assert seeded.params() == target
+    # Newton alone (no homotopy after it): the same gait
+    alone = evaluate_point(target, seed=a, fallback="newton")
+    np.testing.assert_array_equal(alone.x, seeded.x)
 
 
 def test_point_foot_preset():
@@ -140,7 +143,8 @@ def test_a_failing_point_is_a_status_not_a_traceback():
     ("kw", "field"),
     [({"preset": "case9"}, "preset"), ({"free": "fp_feedback"}, "free"),
      ({"speed": -1.0}, "speed"), ({"engine": "warp"}, "engine"),
-     ({"frozen_readings": ("com", "hip")}, "frozen_readings")],
+     ({"frozen_readings": ("com", "hip")}, "frozen_readings"),
+     ({"fallback": "anything"}, "fallback")],
 )  # fmt: skip
 def test_bad_arguments_are_named_errors(kw, field):
     with pytest.raises(ParameterError, match=field):

@@ -18,11 +18,12 @@ from fowalk.atlas.admissible import (
     admissibility,
     human_measures,
 )
-from fowalk.atlas.point import FROZEN_READINGS, AtlasPoint, PointStatus, evaluate_point
+from fowalk.atlas.point import FALLBACKS, FROZEN_READINGS, AtlasPoint, PointStatus, evaluate_point
 
 __all__ = [
     "BANDS",
     "CRITERIA",
+    "FALLBACKS",
     "FROZEN_READINGS",
     "PUSHOFF_ANGLE_TOL_DEG",
     "Admissibility",

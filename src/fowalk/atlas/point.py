@@ -44,7 +44,7 @@ from fowalk.model.params import ParameterError
 from fowalk.model.registry import model_of
 from fowalk.stability.orbits import guess_section
 
-__all__ = ["FROZEN_READINGS", "AtlasPoint", "PointStatus", "evaluate_point"]
+__all__ = ["FALLBACKS", "FROZEN_READINGS", "AtlasPoint", "PointStatus", "evaluate_point"]
 
 #: The frozen-placement readings of the walker (``fp_frozen_reading``).
 FROZEN_READINGS = ("com", "stance-foot", "leg-angle")
@@ -380,7 +380,10 @@ class _Context:
     def restore_speed(self, x, names, section):
         """From a gait of the target at another speed (``x`` named ``names``, the free
         field last), the branch in the free field to where the speed crosses the imposed
-        one: that point's unknowns, names and section (Newton at the speed follows)."""
+        one: that point's unknowns, names and section (Newton at the speed follows), and
+        None; if neither direction crosses it (a fall, a grazing the branch does not pass),
+        the end nearest the speed and why (Newton may still reach the speed from there:
+        across a grazing the continuation did not pass)."""
         c0 = float(x[list(names).index(self.free)])
         base = dataclasses.replace(self.params, **{self.free: c0})
         prob = _Charted(base, self.free, section=section, engine=self.engine, monitors=False,
@@ -394,39 +397,44 @@ class _Context:
             )
         v0 = float(ev.outputs["speed_mps"])
         if abs(v0 - self.speed) <= SPEED_NEWTON * self.speed:
-            return x, names, section
+            return x, names, section, None
         side = math.copysign(1.0, v0 - self.speed)
 
         def crossed(point):  # stop at the first point past the imposed speed
             return "crossed" if side * (point.outputs["speed_mps"] - self.speed) <= 0 else None
 
-        why = []
+        why, best = [], None
         for direction in (1, -1):
             last, chart, branch = _follow(prob, x0, c0, prob.p_range, direction, stop=crossed)
+            end = (np.append(last.x, last.p), (*chart.names, self.free), chart.section)
             if branch.end_message == "crossed":
-                return (np.append(last.x, last.p), (*chart.names, self.free), chart.section)
+                return (*end, None)
+            gap = abs(last.outputs.get("speed_mps", math.inf) - self.speed)
+            if best is None or gap < best[0]:
+                best = (gap, end)
             why.append(f"{self.free} {'up' if direction > 0 else 'down'} from {c0:.4g}: "
                        f"{branch.end.value} at {last.p:.4g} ({branch.end_message}), speed "
                        f"{last.outputs.get('speed_mps', math.nan):.4g} m/s")  # fmt: skip
-        raise _Fail(PointStatus.NO_GAIT, f"the gait at {v0:.4g} m/s does not reach "
-                    f"{self.speed:g} m/s along {self.free}: {'; '.join(why)}")  # fmt: skip
+        return (*best[1], f"the gait at {v0:.4g} m/s does not reach {self.speed:g} m/s "
+                f"along {self.free}: {'; '.join(why)}")  # fmt: skip
 
     def reach(self, start, toward: dict, section, z0, names0, how: str) -> AtlasPoint:
         """:meth:`finish` after a homotopy from ``start``: first with the free field at
         the start's value (the path ``fowalk orbit`` takes) and the speed restored along
         the free field at the end (:meth:`restore_speed`), then, if that fails, with the
         speed held along the path."""
+        note = None
         try:
             x, names, sec = self.homotopy(start, toward, section, z0, names0, hold_speed=False)
-            x, names, sec = self.restore_speed(x, names, sec)
+            x, names, sec, note = self.restore_speed(x, names, sec)
             return self.finish(sec, x, names, how)
         except _Fail as exc:
-            first = exc.message
+            first = exc.message if note is None else f"{note}; {exc.message}"
         try:
             x, names, sec = self.homotopy(start, toward, section, z0, names0, hold_speed=True)
+            return self.finish(sec, x, names, how + " at the imposed speed")
         except _Fail as exc:
             raise _Fail(exc.status, f"{first}; {exc.message}") from None
-        return self.finish(sec, x, names, how + " at the imposed speed")
 
     def finish(self, section, x_guess, names_guess, how: str) -> AtlasPoint:
         """Newton at the target from the guess, then the full evaluation."""
@@ -533,24 +541,38 @@ def _from_preset(ctx: _Context) -> AtlasPoint:
     return ctx.reach(start, cont, section, z0, section.names, how)
 
 
-def _from_seed(ctx: _Context, seed: AtlasPoint) -> AtlasPoint:
+def _from_seed(ctx: _Context, seed: AtlasPoint, *, homotopy: bool = True) -> AtlasPoint:
+    """Newton from ``seed`` at the target; then (``homotopy``) the homotopy from the seed's
+    parameters (raises :class:`_Fail` with both reasons)."""
     from fowalk.maps.section import Section
 
-    sname = seed.section.get("name")
-    sec = (Section.from_model(ctx.model, sname, ctx.params, **seed.section.get("options", {}))
-           if sname else None)  # fmt: skip
+    sname, sec = seed.section.get("name"), None
     try:
-        if sec is None:
+        if not sname:
             raise _Fail(PointStatus.FAILED, "the seed has no section")
+        sec = Section.from_model(ctx.model, sname, ctx.params, **seed.section.get("options", {}))
         return ctx.finish(sec, seed.x, seed.names, "by Newton from the seed")
-    except (_Fail, *_ERRORS):
-        pass
+    except _Fail as f:
+        first = f
+    except _ERRORS as exc:
+        first = _Fail(PointStatus.FAILED, f"{type(exc).__name__}: {exc}")
+    if not homotopy:
+        raise first
     seed_params = dataclasses.replace(seed.params(), **{ctx.free: seed.free_value})
     disc, cont = _split(ctx.params, _diff(ctx.params, seed_params))
     if disc:
-        raise _Fail(PointStatus.NO_GAIT, "Newton from the seed failed and a discrete change "
-                    f"({', '.join(sorted(disc))}) has no homotopy from it")  # fmt: skip
-    return ctx.reach(seed_params, cont, sec, seed.x, seed.names, "by homotopy from the seed")
+        raise _Fail(first.status, f"{first.message}; a discrete change from the seed "
+                    f"({', '.join(sorted(disc))}) has no homotopy")  # fmt: skip
+    try:
+        return ctx.reach(seed_params, cont, sec, seed.x, seed.names, "by homotopy from the seed")
+    except _Fail as f:
+        raise _Fail(f.status, f"{first.message}; {f.message}") from None
+
+
+#: What :func:`evaluate_point` tries after Newton from a seed fails: ``"preset"`` the
+#: homotopy from the seed's parameters, then from the preset; ``"seed"`` only the one from
+#: the seed; ``"newton"`` nothing.
+FALLBACKS = ("preset", "seed", "newton")
 
 
 def _check(params, preset, free, speed, engine, frozen_readings, model) -> None:
@@ -586,6 +608,7 @@ def evaluate_point(
     speed: float = 1.2,
     engine: str = "fast",
     frozen_readings: tuple[str, ...] = FROZEN_READINGS,
+    fallback: str = "preset",
 ) -> AtlasPoint:
     """The gait of ``params`` at mean speed ``speed``, its multipliers and admissibility.
 
@@ -605,6 +628,11 @@ def evaluate_point(
     engine : {"fast", "reference"}
     frozen_readings : tuple of str
         The ``fp_frozen_reading`` values whose frozen multipliers are computed at the orbit.
+    fallback : {"preset", "seed", "newton"}
+        With a seed, what follows a failed Newton (:data:`FALLBACKS`): a map seeded cell by
+        cell may want the seed's homotopy only (``"seed"``) or none (``"newton"``), the
+        preset's homotopy being the costly path. Without a seed the homotopy from the preset
+        is the only path whatever ``fallback`` is.
 
     Returns
     -------
@@ -614,18 +642,22 @@ def evaluate_point(
     Raises
     ------
     ParameterError
-        An unknown preset, a ``free`` that is not a continuous field, a bad speed, engine or
-        frozen reading.
+        An unknown preset, a ``free`` that is not a continuous field, a bad speed, engine,
+        frozen reading or fallback.
     """
     model = model_of(params)
     _check(params, preset, free, speed, engine, frozen_readings, model)
+    if fallback not in FALLBACKS:
+        raise ParameterError(f"fallback = {fallback!r} is not valid; valid: {', '.join(FALLBACKS)}")
     ctx = _Context(params, preset, free, float(speed), engine, frozen_readings)
     try:
         if seed is not None and seed.ok:
             try:
-                return _from_seed(ctx, seed)
+                return _from_seed(ctx, seed, homotopy=fallback != "newton")
             except (_Fail, *_ERRORS):
-                pass  # from the preset, below (deterministic whatever the seed)
+                if fallback != "preset":
+                    raise
+            # from the preset, below (deterministic whatever the seed)
         return _from_preset(ctx)
     except _Fail as f:
         return _failed(ctx, f.status, f.message)
