@@ -149,3 +149,33 @@ def test_a_failing_point_is_a_status_not_a_traceback():
 def test_bad_arguments_are_named_errors(kw, field):
     with pytest.raises(ParameterError, match=field):
         evaluate_point(preset("case2"), **kw)
+
+
+def test_the_two_homotopies_reach_one_gait():
+    # At the preset's offset then along it to the speed, or with the speed held along the
+    # path: two paths to the 1.2 m/s gait of case 2 with a 32 deg push-off.
+    from fowalk.atlas import point as P
+    from fowalk.stability.orbits import guess_section
+
+    c2 = preset("case2")
+    target = dataclasses.replace(c2, pushoff_angle_deg=32.0)
+    ctx = P._Context(target, "case2", "fp_offset_m", 1.2, "fast", FROZEN_READINGS)
+    sec, z0 = guess_section(c2, None)
+    ends = []
+    for hold in (False, True):
+        x, names, s = ctx.homotopy(c2, {"pushoff_angle_deg": 32.0}, sec, z0, sec.names,
+                                   hold_speed=hold)  # fmt: skip
+        if not hold:
+            # the speed drifts at the fixed offset (more than the 1 % Newton takes directly)
+            i = names.index("fp_offset_m")
+            assert x[i] == c2.fp_offset_m
+            x, names, s, note = ctx.restore_speed(x, names, s)
+            assert note is None
+        ends.append(ctx.finish(s, x, names, "a path"))
+    a, b = ends
+    assert a.speed_mps == pytest.approx(1.2, rel=1e-9) and b.speed_mps == pytest.approx(
+        1.2, rel=1e-9
+    )
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-8)  # the Newton tolerance, scaled
+    assert a.max_modulus == pytest.approx(b.max_modulus, abs=FD_TOL)
+    assert a.frozen_max_modulus == pytest.approx(b.frozen_max_modulus, abs=FD_TOL)

@@ -27,7 +27,7 @@ the toe-off instant. The bands are the gait-cycle definition of the paper's walk
 (push-off starts at about 50 % and swing at 60-70 % of the cycle, Sec. III-A), fixed
 before any atlas was computed and not tuned to its outcome.
 
-Every criterion also has a :attr:`Criterion.violation`, the distance beyond its limit in
+Every criterion also has a ``Criterion.violation``, the distance beyond its limit in
 a unit fixed a priori (:data:`VIOLATION_SCALES`), 0 where it holds or does not apply: a
 measure of how far an inadmissible gait is from admissible.
 """
@@ -61,7 +61,7 @@ PUSHOFF_ANGLE_TOL_DEG = 1.0
 CRITERIA = ("no_pulling_contact", "clearance", "no_flight", "double_support", "heel_off",
             "toe_off", "pushoff_angle")  # fmt: skip
 
-#: Unit of each criterion's :attr:`Criterion.violation`, fixed a priori: 0.1 BW of force,
+#: Unit of each criterion's ``Criterion.violation``, fixed a priori: 0.1 BW of force,
 #: 1 cm of clearance, 1 % of the stride for the support times, the band's width for the
 #: timing bands, the tolerance for the push-off angle.
 VIOLATION_SCALES: dict[str, str] = {
@@ -97,7 +97,7 @@ class Criterion:
     lo, hi : float
         The admissible interval of ``value`` (``-inf`` / ``inf`` for one-sided conditions).
     scale : float
-        The unit of :attr:`violation` (:data:`VIOLATION_SCALES`), in the unit of ``value``.
+        The unit of ``violation`` (:data:`VIOLATION_SCALES`), in the unit of ``value``.
     """
 
     name: str
@@ -149,7 +149,7 @@ class Admissibility:
 
     @property
     def violation(self) -> float:
-        """Sum of the criteria's :attr:`Criterion.violation` (0 for an admissible gait)."""
+        """Sum of the criteria's ``Criterion.violation`` (0 for an admissible gait)."""
         return float(sum(c.violation for c in self.criteria))
 
     def __getitem__(self, name: str) -> Criterion:

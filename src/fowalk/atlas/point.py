@@ -2,17 +2,25 @@
 without foot placement, its admissibility and its human-likeness.
 
 :func:`evaluate_point` reaches the gait of ``params`` at an imposed mean speed (the field
-``free``, by default the placement offset ``fp_offset_m``, is the extra unknown) in one of
-two ways, both deterministic:
+``free``, by default the placement offset ``fp_offset_m``, is the extra unknown), by a
+fixed sequence of attempts, so that the result does not depend on what ran before:
 
-- without a seed, from the preset's own gait by the homotopy
-  ``continue_gait(start, None, 1.0, toward=changed, free=, speed=)`` (the path ``fowalk
-  orbit`` takes when the requested values have no gait of their own), where ``start`` is
-  the preset with the discrete changes (readings, flags) applied and ``changed`` the
-  continuous ones;
-- with a seed (a neighbouring :class:`AtlasPoint`), by Newton (``correct``) from the
-  seed's unknowns at the new parameters; if that fails, by the homotopy from the seed's
-  parameters (and, across a discrete change, from the preset).
+- without a seed, from the preset's own gait (``start``: the preset with the discrete
+  changes, readings and flags, applied; its gait at the speed by
+  :func:`~fowalk.stability.orbits.design_gait`) along the homotopy ``s`` in [0, 1] to the
+  continuous changes. First at the start's ``free`` value, the path ``fowalk orbit``
+  takes (``continue_gait(start, None, 1.0, toward=changed)``); the speed then drifts, and
+  is restored by the branch in ``free`` at the target up to where the speed crosses the
+  imposed one, then Newton with the speed condition. If that fails, the homotopy with the
+  speed held along the path (``continue_gait(..., free=, speed=)``), which crosses fewer
+  grazings in some directions and more in others;
+- with a seed (a neighbouring :class:`AtlasPoint`), Newton (``correct``) from the seed's
+  unknowns on its section at the new parameters; if that fails (``fallback``), the same
+  homotopies from the seed's parameters, then from the preset.
+
+The continuation moves a stroboscopic section away from the orbit's events as it goes
+(:meth:`~fowalk.continuation.gaits.GaitProblem.rechart`); the section each point was found
+on is followed (``_Charted``) and kept in ``AtlasPoint.section`` with the unknowns.
 
 At the gait one :meth:`~fowalk.continuation.gaits.GaitProblem.evaluate` gives the residual,
 the map Jacobian with feedback, the frozen-placement Jacobian of the params' own
@@ -109,7 +117,7 @@ class AtlasPoint:
         The unknowns of the gait problem (section coordinates, then ``free``), to seed a
         neighbour; empty without a gait.
     names : tuple of str
-        Their names (:attr:`GaitProblem.names`).
+        Their names (``GaitProblem.names``).
     multipliers : ndarray of complex, shape (m,)
         The map's multipliers with feedback, by decreasing modulus.
     frozen_multipliers : dict of str to ndarray of complex
@@ -122,7 +130,7 @@ class AtlasPoint:
         The walker's orbit monitors at the gait.
     frozen_reading : str
         The point's own ``fp_frozen_reading`` (whose multipliers
-        :attr:`frozen_max_modulus` reads).
+        ``frozen_max_modulus`` reads).
     section : dict
         The section of ``x``: ``{"name": ..., "options": {...}}``.
     """
@@ -150,7 +158,7 @@ class AtlasPoint:
         return [f"{k}={_fmt(v)}" for k, v in self.settings]
 
     def params(self):
-        """The point's parameters: the preset with :attr:`settings` applied."""
+        """The point's parameters: the preset with ``settings`` applied."""
         from fowalk.model.registry import preset
 
         return dataclasses.replace(preset(self.preset), **dict(self.settings))
@@ -269,10 +277,10 @@ def _key(x, p) -> tuple:
 
 
 class _Charted(GaitProblem):
-    """A :class:`GaitProblem` that remembers which chart (section) evaluated each point.
+    """A ``GaitProblem`` that remembers which chart (section) evaluated each point.
 
     The continuation moves a stroboscopic section away from the orbit's events
-    (:meth:`GaitProblem.rechart`) and keeps the new chart to itself; the branch's points
+    (``GaitProblem.rechart``) and keeps the new chart to itself; the branch's points
     carry only their unknowns. Every chart is a shallow copy of this problem, so they share
     ``charts_seen``: ``(p, x) -> chart`` of the points evaluated with stability (the
     accepted ones among them), from which the homotopy's last point gets its section.
@@ -543,7 +551,7 @@ def _from_preset(ctx: _Context) -> AtlasPoint:
 
 def _from_seed(ctx: _Context, seed: AtlasPoint, *, homotopy: bool = True) -> AtlasPoint:
     """Newton from ``seed`` at the target; then (``homotopy``) the homotopy from the seed's
-    parameters (raises :class:`_Fail` with both reasons)."""
+    parameters (raises ``_Fail`` with both reasons)."""
     from fowalk.maps.section import Section
 
     sname, sec = seed.section.get("name"), None
@@ -617,7 +625,7 @@ def evaluate_point(
     params : WalkerParams
         The parameters (the readings and open parameters set).
     preset : str
-        The base preset: its gait starts the homotopy, and :attr:`AtlasPoint.settings` are
+        The base preset: its gait starts the homotopy, and ``AtlasPoint.settings`` are
         the fields that differ from it.
     seed : AtlasPoint, optional
         A neighbouring point whose gait starts Newton (module doc).
