@@ -179,3 +179,9 @@ def test_the_two_homotopies_reach_one_gait():
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-8)  # the Newton tolerance, scaled
     assert a.max_modulus == pytest.approx(b.max_modulus, abs=FD_TOL)
     assert a.frozen_max_modulus == pytest.approx(b.frozen_max_modulus, abs=FD_TOL)
+
+
+def test_own_frozen_reading_always_computed():
+    pt = evaluate_point(preset("case2"), speed=CASE2_SPEED, frozen_readings=("stance-foot",))
+    assert list(pt.frozen_multipliers) == ["stance-foot", "com"]
+    assert pt.frozen_max_modulus == pytest.approx(CASE2_FROZEN_MAX, abs=FD_TOL)

@@ -121,7 +121,9 @@ class AtlasPoint:
     multipliers : ndarray of complex, shape (m,)
         The map's multipliers with feedback, by decreasing modulus.
     frozen_multipliers : dict of str to ndarray of complex
-        The frozen-placement map's multipliers per ``fp_frozen_reading`` at the same orbit.
+        The frozen-placement map's multipliers per ``fp_frozen_reading`` at the same orbit
+        (the requested readings and the point's own; a model without readings: its one
+        frozen map as ``"frozen"``; empty without feedback or without a gait).
     admissibility : Admissibility or None
         None without a gait.
     human : dict of str to float
@@ -493,18 +495,24 @@ class _Context:
 
     @property
     def own_reading(self) -> str:
-        return str(getattr(self.params, "fp_frozen_reading", ""))
+        """The params' ``fp_frozen_reading`` (``"frozen"`` for a model without readings)."""
+        return str(getattr(self.params, "fp_frozen_reading", "frozen"))
 
     def frozen(self, prob: GaitProblem, x, p, ev) -> dict[str, np.ndarray]:
-        """Frozen multipliers per reading at the orbit (the own one from ``ev``)."""
+        """Frozen multipliers per reading at the orbit (the own one from ``ev``, always
+        there; a model without readings has that one only)."""
         out = {}
         if ev.frozen_jacobian is None:
             return out
+        own = self.own_reading
+        if not hasattr(self.params, "fp_frozen_reading"):
+            return {own: _eigs(ev.frozen_jacobian)}
         prm = prob.params_at(p, x)
         z = prob.z_of(x)
         sec = prob._section(prm)
-        for r in self.frozen_readings:
-            if r == self.own_reading:
+        readings = list(self.frozen_readings) + ([own] if own not in self.frozen_readings else [])
+        for r in readings:
+            if r == own:
                 out[r] = _eigs(ev.frozen_jacobian)
                 continue
             extra = {} if r == "com" else {"fp_frozen_blend": 0.0}
@@ -598,7 +606,9 @@ def _check(params, preset, free, speed, engine, frozen_readings, model) -> None:
         raise ParameterError(f"speed = {speed!r} is not valid; a speed > 0 m/s")
     if engine not in ENGINES:
         raise ParameterError(f"engine = {engine!r} is not valid; valid: {', '.join(ENGINES)}")
-    valid = fields["fp_frozen_reading"].metadata["choices"] if "fp_frozen_reading" in fields else ()
+    if "fp_frozen_reading" not in fields:
+        return  # no readings: the model's one frozen map (if it has feedback)
+    valid = fields["fp_frozen_reading"].metadata["choices"]
     bad = [r for r in frozen_readings if r not in valid]
     if bad:
         raise ParameterError(
@@ -635,7 +645,8 @@ def evaluate_point(
         Imposed mean speed (m/s).
     engine : {"fast", "reference"}
     frozen_readings : tuple of str
-        The ``fp_frozen_reading`` values whose frozen multipliers are computed at the orbit.
+        The ``fp_frozen_reading`` values whose frozen multipliers are computed at the orbit
+        (the params' own is always computed; ignored for a model without readings).
     fallback : {"preset", "seed", "newton"}
         With a seed, what follows a failed Newton (:data:`FALLBACKS`): a map seeded cell by
         cell may want the seed's homotopy only (``"seed"``) or none (``"newton"``), the
