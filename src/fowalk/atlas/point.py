@@ -2,17 +2,25 @@
 without foot placement, its admissibility and its human-likeness.
 
 :func:`evaluate_point` reaches the gait of ``params`` at an imposed mean speed (the field
-``free``, by default the placement offset ``fp_offset_m``, is the extra unknown) in one of
-two ways, both deterministic:
+``free``, by default the placement offset ``fp_offset_m``, is the extra unknown), by a
+fixed sequence of attempts, so that the result does not depend on what ran before:
 
-- without a seed, from the preset's own gait by the homotopy
-  ``continue_gait(start, None, 1.0, toward=changed, free=, speed=)`` (the path ``fowalk
-  orbit`` takes when the requested values have no gait of their own), where ``start`` is
-  the preset with the discrete changes (readings, flags) applied and ``changed`` the
-  continuous ones;
-- with a seed (a neighbouring :class:`AtlasPoint`), by Newton (``correct``) from the
-  seed's unknowns at the new parameters; if that fails, by the homotopy from the seed's
-  parameters (and, across a discrete change, from the preset).
+- without a seed, from the preset's own gait (``start``: the preset with the discrete
+  changes, readings and flags, applied; its gait at the speed by
+  :func:`~fowalk.stability.orbits.design_gait`) along the homotopy ``s`` in [0, 1] to the
+  continuous changes. First at the start's ``free`` value, the path ``fowalk orbit``
+  takes (``continue_gait(start, None, 1.0, toward=changed)``); the speed then drifts, and
+  is restored by the branch in ``free`` at the target up to where the speed crosses the
+  imposed one, then Newton with the speed condition. If that fails, the homotopy with the
+  speed held along the path (``continue_gait(..., free=, speed=)``), which crosses fewer
+  grazings in some directions and more in others;
+- with a seed (a neighbouring :class:`AtlasPoint`), Newton (``correct``) from the seed's
+  unknowns on its section at the new parameters; if that fails (``fallback``), the same
+  homotopies from the seed's parameters, then from the preset.
+
+The continuation moves a stroboscopic section away from the orbit's events as it goes
+(:meth:`~fowalk.continuation.gaits.GaitProblem.rechart`); the section each point was found
+on is followed (``_Charted``) and kept in ``AtlasPoint.section`` with the unknowns.
 
 At the gait one :meth:`~fowalk.continuation.gaits.GaitProblem.evaluate` gives the residual,
 the map Jacobian with feedback, the frozen-placement Jacobian of the params' own
@@ -44,7 +52,7 @@ from fowalk.model.params import ParameterError
 from fowalk.model.registry import model_of
 from fowalk.stability.orbits import guess_section
 
-__all__ = ["FROZEN_READINGS", "AtlasPoint", "PointStatus", "evaluate_point"]
+__all__ = ["FALLBACKS", "FROZEN_READINGS", "AtlasPoint", "PointStatus", "evaluate_point"]
 
 #: The frozen-placement readings of the walker (``fp_frozen_reading``).
 FROZEN_READINGS = ("com", "stance-foot", "leg-angle")
@@ -109,11 +117,13 @@ class AtlasPoint:
         The unknowns of the gait problem (section coordinates, then ``free``), to seed a
         neighbour; empty without a gait.
     names : tuple of str
-        Their names (:attr:`GaitProblem.names`).
+        Their names (``GaitProblem.names``).
     multipliers : ndarray of complex, shape (m,)
         The map's multipliers with feedback, by decreasing modulus.
     frozen_multipliers : dict of str to ndarray of complex
-        The frozen-placement map's multipliers per ``fp_frozen_reading`` at the same orbit.
+        The frozen-placement map's multipliers per ``fp_frozen_reading`` at the same orbit
+        (the requested readings and the point's own; a model without readings: its one
+        frozen map as ``"frozen"``; empty without feedback or without a gait).
     admissibility : Admissibility or None
         None without a gait.
     human : dict of str to float
@@ -122,7 +132,7 @@ class AtlasPoint:
         The walker's orbit monitors at the gait.
     frozen_reading : str
         The point's own ``fp_frozen_reading`` (whose multipliers
-        :attr:`frozen_max_modulus` reads).
+        ``frozen_max_modulus`` reads).
     section : dict
         The section of ``x``: ``{"name": ..., "options": {...}}``.
     """
@@ -150,7 +160,7 @@ class AtlasPoint:
         return [f"{k}={_fmt(v)}" for k, v in self.settings]
 
     def params(self):
-        """The point's parameters: the preset with :attr:`settings` applied."""
+        """The point's parameters: the preset with ``settings`` applied."""
         from fowalk.model.registry import preset
 
         return dataclasses.replace(preset(self.preset), **dict(self.settings))
@@ -269,10 +279,10 @@ def _key(x, p) -> tuple:
 
 
 class _Charted(GaitProblem):
-    """A :class:`GaitProblem` that remembers which chart (section) evaluated each point.
+    """A ``GaitProblem`` that remembers which chart (section) evaluated each point.
 
     The continuation moves a stroboscopic section away from the orbit's events
-    (:meth:`GaitProblem.rechart`) and keeps the new chart to itself; the branch's points
+    (``GaitProblem.rechart``) and keeps the new chart to itself; the branch's points
     carry only their unknowns. Every chart is a shallow copy of this problem, so they share
     ``charts_seen``: ``(p, x) -> chart`` of the points evaluated with stability (the
     accepted ones among them), from which the homotopy's last point gets its section.
@@ -380,7 +390,10 @@ class _Context:
     def restore_speed(self, x, names, section):
         """From a gait of the target at another speed (``x`` named ``names``, the free
         field last), the branch in the free field to where the speed crosses the imposed
-        one: that point's unknowns, names and section (Newton at the speed follows)."""
+        one: that point's unknowns, names and section (Newton at the speed follows), and
+        None; if neither direction crosses it (a fall, a grazing the branch does not pass),
+        the end nearest the speed and why (Newton may still reach the speed from there:
+        across a grazing the continuation did not pass)."""
         c0 = float(x[list(names).index(self.free)])
         base = dataclasses.replace(self.params, **{self.free: c0})
         prob = _Charted(base, self.free, section=section, engine=self.engine, monitors=False,
@@ -394,39 +407,44 @@ class _Context:
             )
         v0 = float(ev.outputs["speed_mps"])
         if abs(v0 - self.speed) <= SPEED_NEWTON * self.speed:
-            return x, names, section
+            return x, names, section, None
         side = math.copysign(1.0, v0 - self.speed)
 
         def crossed(point):  # stop at the first point past the imposed speed
             return "crossed" if side * (point.outputs["speed_mps"] - self.speed) <= 0 else None
 
-        why = []
+        why, best = [], None
         for direction in (1, -1):
             last, chart, branch = _follow(prob, x0, c0, prob.p_range, direction, stop=crossed)
+            end = (np.append(last.x, last.p), (*chart.names, self.free), chart.section)
             if branch.end_message == "crossed":
-                return (np.append(last.x, last.p), (*chart.names, self.free), chart.section)
+                return (*end, None)
+            gap = abs(last.outputs.get("speed_mps", math.inf) - self.speed)
+            if best is None or gap < best[0]:
+                best = (gap, end)
             why.append(f"{self.free} {'up' if direction > 0 else 'down'} from {c0:.4g}: "
                        f"{branch.end.value} at {last.p:.4g} ({branch.end_message}), speed "
                        f"{last.outputs.get('speed_mps', math.nan):.4g} m/s")  # fmt: skip
-        raise _Fail(PointStatus.NO_GAIT, f"the gait at {v0:.4g} m/s does not reach "
-                    f"{self.speed:g} m/s along {self.free}: {'; '.join(why)}")  # fmt: skip
+        return (*best[1], f"the gait at {v0:.4g} m/s does not reach {self.speed:g} m/s "
+                f"along {self.free}: {'; '.join(why)}")  # fmt: skip
 
     def reach(self, start, toward: dict, section, z0, names0, how: str) -> AtlasPoint:
         """:meth:`finish` after a homotopy from ``start``: first with the free field at
         the start's value (the path ``fowalk orbit`` takes) and the speed restored along
         the free field at the end (:meth:`restore_speed`), then, if that fails, with the
         speed held along the path."""
+        note = None
         try:
             x, names, sec = self.homotopy(start, toward, section, z0, names0, hold_speed=False)
-            x, names, sec = self.restore_speed(x, names, sec)
+            x, names, sec, note = self.restore_speed(x, names, sec)
             return self.finish(sec, x, names, how)
         except _Fail as exc:
-            first = exc.message
+            first = exc.message if note is None else f"{note}; {exc.message}"
         try:
             x, names, sec = self.homotopy(start, toward, section, z0, names0, hold_speed=True)
+            return self.finish(sec, x, names, how + " at the imposed speed")
         except _Fail as exc:
             raise _Fail(exc.status, f"{first}; {exc.message}") from None
-        return self.finish(sec, x, names, how + " at the imposed speed")
 
     def finish(self, section, x_guess, names_guess, how: str) -> AtlasPoint:
         """Newton at the target from the guess, then the full evaluation."""
@@ -477,18 +495,24 @@ class _Context:
 
     @property
     def own_reading(self) -> str:
-        return str(getattr(self.params, "fp_frozen_reading", ""))
+        """The params' ``fp_frozen_reading`` (``"frozen"`` for a model without readings)."""
+        return str(getattr(self.params, "fp_frozen_reading", "frozen"))
 
     def frozen(self, prob: GaitProblem, x, p, ev) -> dict[str, np.ndarray]:
-        """Frozen multipliers per reading at the orbit (the own one from ``ev``)."""
+        """Frozen multipliers per reading at the orbit (the own one from ``ev``, always
+        there; a model without readings has that one only)."""
         out = {}
         if ev.frozen_jacobian is None:
             return out
+        own = self.own_reading
+        if not hasattr(self.params, "fp_frozen_reading"):
+            return {own: _eigs(ev.frozen_jacobian)}
         prm = prob.params_at(p, x)
         z = prob.z_of(x)
         sec = prob._section(prm)
-        for r in self.frozen_readings:
-            if r == self.own_reading:
+        readings = list(self.frozen_readings) + ([own] if own not in self.frozen_readings else [])
+        for r in readings:
+            if r == own:
                 out[r] = _eigs(ev.frozen_jacobian)
                 continue
             extra = {} if r == "com" else {"fp_frozen_blend": 0.0}
@@ -533,24 +557,38 @@ def _from_preset(ctx: _Context) -> AtlasPoint:
     return ctx.reach(start, cont, section, z0, section.names, how)
 
 
-def _from_seed(ctx: _Context, seed: AtlasPoint) -> AtlasPoint:
+def _from_seed(ctx: _Context, seed: AtlasPoint, *, homotopy: bool = True) -> AtlasPoint:
+    """Newton from ``seed`` at the target; then (``homotopy``) the homotopy from the seed's
+    parameters (raises ``_Fail`` with both reasons)."""
     from fowalk.maps.section import Section
 
-    sname = seed.section.get("name")
-    sec = (Section.from_model(ctx.model, sname, ctx.params, **seed.section.get("options", {}))
-           if sname else None)  # fmt: skip
+    sname, sec = seed.section.get("name"), None
     try:
-        if sec is None:
+        if not sname:
             raise _Fail(PointStatus.FAILED, "the seed has no section")
+        sec = Section.from_model(ctx.model, sname, ctx.params, **seed.section.get("options", {}))
         return ctx.finish(sec, seed.x, seed.names, "by Newton from the seed")
-    except (_Fail, *_ERRORS):
-        pass
+    except _Fail as f:
+        first = f
+    except _ERRORS as exc:
+        first = _Fail(PointStatus.FAILED, f"{type(exc).__name__}: {exc}")
+    if not homotopy:
+        raise first
     seed_params = dataclasses.replace(seed.params(), **{ctx.free: seed.free_value})
     disc, cont = _split(ctx.params, _diff(ctx.params, seed_params))
     if disc:
-        raise _Fail(PointStatus.NO_GAIT, "Newton from the seed failed and a discrete change "
-                    f"({', '.join(sorted(disc))}) has no homotopy from it")  # fmt: skip
-    return ctx.reach(seed_params, cont, sec, seed.x, seed.names, "by homotopy from the seed")
+        raise _Fail(first.status, f"{first.message}; a discrete change from the seed "
+                    f"({', '.join(sorted(disc))}) has no homotopy")  # fmt: skip
+    try:
+        return ctx.reach(seed_params, cont, sec, seed.x, seed.names, "by homotopy from the seed")
+    except _Fail as f:
+        raise _Fail(f.status, f"{first.message}; {f.message}") from None
+
+
+#: What :func:`evaluate_point` tries after Newton from a seed fails: ``"preset"`` the
+#: homotopy from the seed's parameters, then from the preset; ``"seed"`` only the one from
+#: the seed; ``"newton"`` nothing.
+FALLBACKS = ("preset", "seed", "newton")
 
 
 def _check(params, preset, free, speed, engine, frozen_readings, model) -> None:
@@ -568,7 +606,9 @@ def _check(params, preset, free, speed, engine, frozen_readings, model) -> None:
         raise ParameterError(f"speed = {speed!r} is not valid; a speed > 0 m/s")
     if engine not in ENGINES:
         raise ParameterError(f"engine = {engine!r} is not valid; valid: {', '.join(ENGINES)}")
-    valid = fields["fp_frozen_reading"].metadata["choices"] if "fp_frozen_reading" in fields else ()
+    if "fp_frozen_reading" not in fields:
+        return  # no readings: the model's one frozen map (if it has feedback)
+    valid = fields["fp_frozen_reading"].metadata["choices"]
     bad = [r for r in frozen_readings if r not in valid]
     if bad:
         raise ParameterError(
@@ -586,6 +626,7 @@ def evaluate_point(
     speed: float = 1.2,
     engine: str = "fast",
     frozen_readings: tuple[str, ...] = FROZEN_READINGS,
+    fallback: str = "preset",
 ) -> AtlasPoint:
     """The gait of ``params`` at mean speed ``speed``, its multipliers and admissibility.
 
@@ -594,7 +635,7 @@ def evaluate_point(
     params : WalkerParams
         The parameters (the readings and open parameters set).
     preset : str
-        The base preset: its gait starts the homotopy, and :attr:`AtlasPoint.settings` are
+        The base preset: its gait starts the homotopy, and ``AtlasPoint.settings`` are
         the fields that differ from it.
     seed : AtlasPoint, optional
         A neighbouring point whose gait starts Newton (module doc).
@@ -604,7 +645,13 @@ def evaluate_point(
         Imposed mean speed (m/s).
     engine : {"fast", "reference"}
     frozen_readings : tuple of str
-        The ``fp_frozen_reading`` values whose frozen multipliers are computed at the orbit.
+        The ``fp_frozen_reading`` values whose frozen multipliers are computed at the orbit
+        (the params' own is always computed; ignored for a model without readings).
+    fallback : {"preset", "seed", "newton"}
+        With a seed, what follows a failed Newton (:data:`FALLBACKS`): a map seeded cell by
+        cell may want the seed's homotopy only (``"seed"``) or none (``"newton"``), the
+        preset's homotopy being the costly path. Without a seed the homotopy from the preset
+        is the only path whatever ``fallback`` is.
 
     Returns
     -------
@@ -614,18 +661,22 @@ def evaluate_point(
     Raises
     ------
     ParameterError
-        An unknown preset, a ``free`` that is not a continuous field, a bad speed, engine or
-        frozen reading.
+        An unknown preset, a ``free`` that is not a continuous field, a bad speed, engine,
+        frozen reading or fallback.
     """
     model = model_of(params)
     _check(params, preset, free, speed, engine, frozen_readings, model)
+    if fallback not in FALLBACKS:
+        raise ParameterError(f"fallback = {fallback!r} is not valid; valid: {', '.join(FALLBACKS)}")
     ctx = _Context(params, preset, free, float(speed), engine, frozen_readings)
     try:
         if seed is not None and seed.ok:
             try:
-                return _from_seed(ctx, seed)
+                return _from_seed(ctx, seed, homotopy=fallback != "newton")
             except (_Fail, *_ERRORS):
-                pass  # from the preset, below (deterministic whatever the seed)
+                if fallback != "preset":
+                    raise
+            # from the preset, below (deterministic whatever the seed)
         return _from_preset(ctx)
     except _Fail as f:
         return _failed(ctx, f.status, f.message)
