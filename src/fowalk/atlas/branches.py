@@ -322,7 +322,7 @@ def reading_branch(
     p_from = float(getattr(base, field_name, math.nan))
     head = dict(field=field_name, p_from=p_from, p_to=float(p_to), kind=kind, preset=preset,
                 free=free, speed_mps=float(speed))  # fmt: skip
-    reading = str(getattr(base, "fp_frozen_reading", ""))
+    reading = str(getattr(base, "fp_frozen_reading", "frozen"))  # as AtlasPoint names it
     try:
         section, z = start if start is not None else guess_section(base, None, engine=engine)
         probe = GaitProblem(base, field_name, section=section, free=free, speed=speed,

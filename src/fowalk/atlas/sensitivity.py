@@ -117,7 +117,8 @@ class Sensitivity:
     rank : int or None
         1 for the largest ``|scaled|`` among the records of one call (None if not ranked).
     frozen_reading : str
-        Whose frozen map (the gait's ``fp_frozen_reading``; empty for a model without).
+        Whose frozen map (the gait's ``fp_frozen_reading``; ``"frozen"`` for a model
+        without readings).
     status : SensitivityStatus
     message : str
     """
@@ -407,7 +408,7 @@ def sensitivities(
     rel = DEFAULT_STEP if h is None else float(h)
     if not (math.isfinite(rel) and 0 < rel < 0.1):
         raise ParameterError(f"h = {h!r} is not valid; valid range (0, 0.1)")
-    reading = str(getattr(base_params, "fp_frozen_reading", ""))
+    reading = str(getattr(base_params, "fp_frozen_reading", "frozen"))
     if not fields:
         return ()
     try:
