@@ -302,6 +302,10 @@ def sensitivity_of(
     # multiplier may overtake the dominant one, where max|lambda| has a kink
     if gap < 8 * step * abs(fd):
         msg += f"; the dominant multiplier is within {gap:.3g} of the next: max|lambda| may kink"
+    if err >= abs(eig):
+        msg += f"; not resolved: the error bound {err:.3g} is not below |eig| (zero within it)"
+    elif err > 0.1 * abs(eig):
+        msg += f"; resolved only to {100 * err / abs(eig):.0f} % (the error bound over |eig|)"
     return out(SensitivityStatus.OK, msg, lam, gap, eig, fd, err)
 
 
