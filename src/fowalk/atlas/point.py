@@ -160,7 +160,8 @@ class AtlasPoint:
         return [f"{k}={_fmt(v)}" for k, v in self.settings]
 
     def params(self):
-        """The point's parameters: the preset with ``settings`` applied."""
+        """The point's parameters: the preset with ``settings`` applied (``free`` at its
+        given value; the gait's is ``free_value``)."""
         from fowalk.model.registry import preset
 
         return dataclasses.replace(preset(self.preset), **dict(self.settings))
@@ -248,8 +249,9 @@ def _split(params, changed: dict) -> tuple[dict, dict]:
 def _fixed_param(params, free: str) -> str:
     """A continuous field to stand as the (unused) parameter of a fixed-parameter problem.
 
-    Its value is never changed; it only names the Jacobian's last column. The first
-    continuous field other than ``free`` whose range end does not widen the section.
+    Its value is never changed; it only names the Jacobian's last column. The mass (or
+    gravity): no reading depends on it, so the section the problem builds at the end of its
+    range (to keep the slots a reading adds) has the target's own coordinates.
     """
     for f in dataclasses.fields(params):
         if f.name != free and _continuous(f) and f.name in ("mass_kg", "gravity_mps2"):
