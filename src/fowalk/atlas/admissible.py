@@ -15,9 +15,10 @@ it does not apply: a point foot has no heel-off) and a message. The names are fi
 ``heel_off``              ``flat_*_s / T`` in :data:`BANDS` (both legs; ankle model)
 ``toe_off``               ``(flat_*_s + pushoff_*_s) / T`` in :data:`BANDS` (point foot:
                           ``stance_*_s / T``)
-``pushoff_angle``         the prescribed foot angle at toe-off,
-                          ``theta_po * smoothstep5(pushoff_s / T_po)``, >=
-                          ``theta_po - PUSHOFF_ANGLE_TOL_DEG`` (ankle model)
+``pushoff_angle``         the prescribed foot angle at toe-off (the model's
+                          ``foot_angle``: ``theta_po * smoothstep5(pushoff_s / T_po)``
+                          with the default shape) >= ``theta_po - PUSHOFF_ANGLE_TOL_DEG``
+                          (ankle model)
 ========================  ==========================================================
 
 Heel-off and toe-off are in % of the stride from the leg's own touchdown: a contact
@@ -214,21 +215,21 @@ def _na(name: str, limit: str, why: str) -> Criterion:
     return Criterion(name, math.nan, limit, None, why)
 
 
-def _shape(params):
-    """The push-off foot-angle shape ``u -> s(u)`` on [0, 1] (the quintic smoothstep)."""
-    from fowalk.model.equations import smoothstep5
-
-    return lambda u: float(smoothstep5(u)[0])
-
-
 def _pushoff_angles(params, monitors) -> dict[str, float]:
-    """Prescribed foot angle (deg) at toe-off per leg: ``theta_po s(pushoff_s / T_po)``."""
-    t_po = float(params.pushoff_duration_frac) * float(params.stride_time_s)
-    shape = _shape(params)
+    """Prescribed foot angle (deg) at toe-off per leg, ``pushoff_s`` after heel-off.
+
+    The model's own feedforward angle (:func:`fowalk.model.equations.foot_angle`, on the
+    plain-Python backend), so that the criterion follows the push-off shape the parameters
+    select: with today's shape ``theta_po * smoothstep5(pushoff_s / T_po)``.
+    """
+    from fowalk.model.backend import build
+
+    angle = build("python").foot_angle
+    pv = params.vector()
     out = {}
     for s in _LEGS:
         d = _get(monitors, f"pushoff_{s}_s")
-        out[s] = float(params.pushoff_angle_deg) * shape(d / t_po) if math.isfinite(d) else math.nan
+        out[s] = math.degrees(float(angle(d, pv)[0])) if math.isfinite(d) else math.nan
     return out
 
 
