@@ -33,7 +33,8 @@ class S(enum.IntEnum):
 
     ``X..VY`` are the point mass. Each leg has three slots held constant by the flow and
     set by the resets: ``ANCHOR`` (heel x in foot-flat, toe x in push-off, foot x for a
-    point foot), ``TAU`` (time since the leg's last contact transition, ``dTAU/dt = 1``),
+    point foot; in swing, under a sampled placement velocity, the forward velocity at
+    lift-off), ``TAU`` (time since the leg's last contact transition, ``dTAU/dt = 1``),
     ``ANGLE0`` (leg angle at the last touchdown or lift-off). The trailing ``W_*`` and
     ``IMP_*`` entries are running integrals (energy ledger, ground impulse); they do not
     influence the dynamics.
@@ -290,9 +291,28 @@ def smoothstep5(u):
     return v * v * v * (10.0 + v * (-15.0 + 6.0 * v)), 30.0 * v * v * (1.0 - v) * (1.0 - v)
 
 
+def pushoff_profile(u, kappa):
+    """Push-off foot-angle shape on the normalised time ``u = tau / t_po`` and its slope
+    ``d/du``: the quintic smoothstep of the time warp ``w = u + kappa u (1 - u)`` (``u``
+    clipped to [0, 1]).
+
+    ``w(0) = 0``, ``w(1) = 1`` and ``dw/du = 1 + kappa (1 - 2u) >= 0`` for ``|kappa| <= 1``:
+    the foot rises monotonically from rest to its final angle in ``t_po`` whatever the shape;
+    ``kappa > 0`` brings the rotation forward, ``kappa < 0`` delays it. With ``kappa = 0``
+    the warp is ``u + 0 = u`` and its slope ``1 + 0 = 1`` exactly, so the result is
+    :func:`smoothstep5` bit for bit.
+    """
+    v = clip(u, 0.0, 1.0)
+    w = v + kappa * v * (1.0 - v)
+    dw = 1.0 + kappa * (1.0 - 2.0 * v)
+    s, ds = smoothstep5(w)
+    return s, ds * dw
+
+
 def foot_angle(tau, p):
-    """Feedforward push-off foot angle (rad) and rate, ``tau`` s after heel-off (Fig. 5)."""
-    s, ds = smoothstep5(tau / p[P.T_PO])
+    """Feedforward push-off foot angle (rad) and rate, ``tau`` s after heel-off (Fig. 5):
+    ``theta_po`` times :func:`pushoff_profile` of ``tau / t_po``."""
+    s, ds = pushoff_profile(tau / p[P.T_PO], p[P.PO_SHAPE])
     return p[P.TH_PO] * s, p[P.TH_PO] * ds / p[P.T_PO]
 
 
@@ -302,12 +322,34 @@ def desired_speed(t, p):
     return p[P.V_START] + (p[P.V_TARGET] - p[P.V_START]) * r
 
 
-def placement_target(t, y, p):
-    """Swing-heel target ahead of the mass, ``dX = kv v + ke (v - vd) + c`` (m), or frozen."""
-    v = y[S.VX]
+def placement_law(t, v, p):
+    """Swing-heel target ahead of the mass for the forward velocity ``v`` (m/s),
+    ``dX = kv v + ke (v - vd) + c`` (m), or the frozen value."""
     kv = blend(startup_blend(t, p), p[P.FP_KV], p[P.C2_FP_KV])
     law = kv * v + p[P.FP_KE] * (v - desired_speed(t, p)) + p[P.FP_C]
     return where(p[P.FP_ON] > 0.5, law, p[P.FP_FROZEN])
+
+
+def placement_target(t, y, p):
+    """Swing-heel target ahead of the mass (m) at the instantaneous forward velocity
+    (:func:`placement_law`)."""
+    return placement_law(t, y[S.VX], p)
+
+
+def placement_speed(t, y, p, leg):
+    """The forward velocity (m/s) the placement law reads for the swing leg ``leg``:
+    ``(1 - w) v + w v_lo`` with ``w = FP_V_W`` and ``v_lo`` the velocity at that leg's
+    lift-off, which :func:`reset_liftoff` keeps in the leg's anchor slot (a swing leg has
+    no anchor). ``w = 0`` is the instantaneous velocity, ``w = 1`` the lift-off one."""
+    w = p[P.FP_V_W]
+    return (1.0 - w) * y[S.VX] + w * y[slot(leg, 0)]
+
+
+def placement_target_of(t, y, p, leg):
+    """Swing-heel target ahead of the mass (m) for the swing leg ``leg``: the law at
+    :func:`placement_speed` (with ``FP_V_W = 0`` the same number as
+    :func:`placement_target`)."""
+    return placement_law(t, placement_speed(t, y, p, leg), p)
 
 
 def swing_duration(t, y, p, leg):
@@ -322,14 +364,14 @@ def swing_target(t, y, p, leg):
     """Target angle (rad) of the swing leg ``leg``: ``asin(dX/L0)``, or a frozen reading.
 
     With feedback, and frozen under ``fp_frozen_reading = "com"`` (blend 0), ``dX`` is
-    :func:`placement_target`. The stance-foot reading fixes the heel's landing point at
+    :func:`placement_target_of`. The stance-foot reading fixes the heel's landing point at
     ``FP_FROZEN_STEP`` ahead of the other leg's anchor ``a``: the swing ankle is at
     ``x + L_d sin(theta)``, so ``dX = L0 (a + step - x) / L_d`` lands it there exactly;
     the blend mixes the two ``dX``. The leg-angle reading fixes the angle between the legs:
     ``theta = atan2(a - x, y) + FP_FROZEN_INTERLEG`` (the other leg's angle from its anchor
     on the ground, heel in foot-flat, plus the frozen difference).
     """
-    dx_law = placement_target(t, y, p)
+    dx_law = placement_target_of(t, y, p, leg)
     a = y[slot(1 - leg, 0)]
     ld, _ = rest_length(t, p, leg)
     dx_step = p[P.L0] * (a + p[P.FP_FROZEN_STEP] - y[S.X]) / ld
@@ -630,6 +672,12 @@ def reset_heel_off(t, y, p, leg):
 
 
 def reset_liftoff(t, y, p, leg, contact):
-    """Toe or point stance -> swing: the swing angle starts from the lift-off leg angle."""
+    """Toe or point stance -> swing: the swing angle starts from the lift-off leg angle.
+
+    A swing leg has no anchor; under a sampled placement velocity (``FP_V_W > 0``) its
+    anchor slot keeps the forward velocity at lift-off for :func:`placement_speed` (the
+    touchdown reset sets the anchor anew). Otherwise the old anchor is kept, as it always
+    was.
+    """
     th = stance_leg(t, y, p, leg, contact, SWING)[6]  # the angle: stiffness immaterial
-    return y[slot(leg, 0)], 0.0 * th, th
+    return where(p[P.FP_V_W] > 0.0, y[S.VX], y[slot(leg, 0)]), 0.0 * th, th

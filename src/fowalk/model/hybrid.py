@@ -182,5 +182,7 @@ def midstride_state(params) -> tuple[float, np.ndarray, tuple[Contact, Contact]]
     y[S.VX] = 1.15
     y[S.R_TAU] = 0.1
     y[S.R_ANGLE0] = -0.3
+    if p[P.FP_V_W] > 0.0:  # the swinging leg's lift-off velocity sample (placement law)
+        y[S.R_ANCHOR] = y[S.VX]
     c = FLAT if params.model == "ankle" else STANCE
     return ((0.25 - p[P.PHASE0]) % 1.0) * p[P.T], y, (c, SWING)

@@ -49,6 +49,9 @@ STARTUP_PROFILES = ("own", "case2")
 #: What "fixed foot placement" holds fixed (docs/model.md §4): the swing-heel target ahead
 #: of the mass (today's), the step from the stance leg's anchor, or the inter-leg angle.
 FP_FROZEN_READINGS = ("com", "stance-foot", "leg-angle")
+#: The forward velocity the placement law reads: the instantaneous one (today's) or the one
+#: sampled at the swing leg's lift-off (kept in that leg's anchor slot through the swing).
+FP_VELOCITY_READINGS = ("instantaneous", "liftoff")
 #: The Case 2 start-up schedule: Table 1 Case 2 leg stiffness TD/SS/PO (N/m), damping ratio
 #: TD/SS/PO, ankle stiffness TD/SS (N m/rad), and Case 2's placement gain k_v (s).
 CASE2_PROFILES = (9000.0, 14000.0, 14000.0, 0.01, 0.08, 0.1, 200.0, 440.0, 0.30)
@@ -257,6 +260,20 @@ class WalkerParams:
         "push-off foot-angle rise time as a fraction of T (Table 1)",
         open_lo=True,
     )
+    # The foot angle is theta_po s(w(u)) with s the quintic smoothstep, u = tau / t_po and
+    # the time warp w(u) = u + kappa u (1 - u): monotone with w(0) = 0, w(1) = 1 for
+    # |kappa| <= 1, so the foot still rises from rest to theta_po in t_po; kappa > 0 brings
+    # the rotation forward, kappa < 0 delays it. kappa = 0 is w(u) = u + 0 = u exactly.
+    pushoff_shape: float = _f(
+        0.0,
+        "1",
+        -1.0,
+        1.0,
+        "push-off foot-angle shape: time warp u + kappa u (1 - u) of the quintic smoothstep "
+        "(0: the smoothstep, > 0 earlier rotation, < 0 later)",
+        source='"An example of bio-inspired feedforward trajectory of foot tilting at '
+        'push-off" (Fig. 5)',
+    )
     # --- foot placement (Raibert-type, velocity based) --------------------------------
     fp_feedback: bool = _flag(
         True, "velocity feedback on; off freezes the target at fp_frozen_dx_m"
@@ -280,6 +297,22 @@ class WalkerParams:
         1.0,
         "with fp_frozen_reading = com: weight of the stance-foot target (0 CoM, 1 stance foot)",
         source='"the desired touchdown position ... of the swing foot relative to the CoM"',
+    )
+    fp_velocity_reading: str = _choice(
+        "instantaneous",
+        FP_VELOCITY_READINGS,
+        "forward velocity v of the placement law: instantaneous, or sampled at the swing "
+        "leg's lift-off",
+        source='"a class of foot placement functions based on the mass velocity" (Sec. II-B)',
+    )
+    fp_velocity_blend: float = _f(
+        0.0,
+        "1",
+        0.0,
+        1.0,
+        "with fp_velocity_reading = instantaneous: weight of the lift-off velocity in v "
+        "(0 instantaneous, 1 lift-off)",
+        source='"a class of foot placement functions based on the mass velocity" (Sec. II-B)',
     )
     fp_frozen_step_m: float = _f(
         0.7, "m", -2.0, 2.0, "frozen swing-heel target ahead of the stance leg's anchor"
@@ -355,6 +388,12 @@ class WalkerParams:
                 f"fp_frozen_blend = {self.fp_frozen_blend} blends the com and stance-foot "
                 f"targets; it needs fp_frozen_reading = 'com' (got "
                 f"{self.fp_frozen_reading!r}; valid: 0 for the other readings)"
+            )
+        if self.fp_velocity_blend != 0.0 and self.fp_velocity_reading != "instantaneous":
+            raise ParameterError(
+                f"fp_velocity_blend = {self.fp_velocity_blend} blends the instantaneous and "
+                f"lift-off velocities; it needs fp_velocity_reading = 'instantaneous' (got "
+                f"{self.fp_velocity_reading!r}; valid: 0 for the other readings)"
             )
         if self.retraction_m >= self.leg_length_m:
             raise ParameterError(
@@ -492,6 +531,8 @@ class P(enum.IntEnum):
     C2_FP_KV = enum.auto()
     TOE_UNI = enum.auto()  # u: foot-flat tau = (1 - u) tau_bil where tau_bil < 0 (toe pull)
     TIMING_FSM = enum.auto()  # weight of the contact-phase (FSM) stiffness timing
+    FP_V_W = enum.auto()  # weight of the lift-off velocity in the placement law's v
+    PO_SHAPE = enum.auto()  # kappa of the push-off time warp u + kappa u (1 - u)
     RET1 = enum.auto()  # 6 coefficients of the first quintic, then 6 of the second
     RET2 = RET1 + 6
     _END = RET2 + 6
@@ -574,6 +615,7 @@ def _vector_cached(p: WalkerParams) -> np.ndarray:
     v[P.TOE_UNI] = p.toe_unilateral_blend
     v[P.TH_PO] = math.radians(p.pushoff_angle_deg)
     v[P.T_PO] = p.pushoff_duration_frac * p.stride_time_s
+    v[P.PO_SHAPE] = p.pushoff_shape
     v[P.FP_ON] = float(p.fp_feedback)
     v[P.FP_KV], v[P.FP_KE], v[P.FP_C] = p.fp_kv, p.fp_ke, p.fp_offset_m
     v[P.FP_FROZEN] = p.fp_frozen_dx_m
@@ -582,6 +624,8 @@ def _vector_cached(p: WalkerParams) -> np.ndarray:
     v[P.FP_FROZEN_STEP] = p.fp_frozen_step_m
     v[P.FP_FROZEN_ANGLE] = float(p.fp_frozen_reading == "leg-angle")
     v[P.FP_FROZEN_INTERLEG] = p.fp_frozen_interleg_rad
+    # "liftoff" is the blend's end point 1 (the same runtime values, hence exactly equal)
+    v[P.FP_V_W] = 1.0 if p.fp_velocity_reading == "liftoff" else p.fp_velocity_blend
     v[P.V_TARGET], v[P.V_START] = p.speed_target_mps, p.startup_speed_mps
     v[P.V_HOLD], v[P.V_RAMP] = p.startup_hold_s, p.startup_ramp_s
     v[P.SW_END], v[P.SW_MIN] = p.swing_end_phase, p.swing_min_duration_s

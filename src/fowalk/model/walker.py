@@ -59,6 +59,11 @@ N_ERR = len(eq.S)  # the ledger quadratures too, as the reference engine always 
 N_DYN = eq.N_PHYS
 VARIANTS = MODELS
 VARIANT_PARAM = int(P.MODEL)
+#: Weights of readings whose value 0 must leave the CasADi graphs as they are without the
+#: reading (fowalk.stability.casadi_model builds them with the slot as the constant 0):
+#: the lift-off placement velocity adds a dependence of the touchdown on the swing leg's
+#: anchor slot, which would change the rounding of CasADi's Jacobians at weight 0.
+GRAPH_ZERO_PARAMS = (int(P.FP_V_W),)
 STRIDE_EVENT = "touchdown"
 STRIDE_LEG = 0
 
@@ -336,6 +341,8 @@ def walking_start(params) -> tuple:
     y0[eq.S.VX] = 1.15
     y0[eq.S.R_TAU] = 0.1
     y0[eq.S.R_ANGLE0] = -0.3
+    if p.vector()[P.FP_V_W] > 0.0:  # the swinging leg's lift-off velocity sample
+        y0[eq.S.R_ANCHOR] = y0[eq.S.VX]
     c = FLAT if p.model == "ankle" else STANCE
     return p, 0.25 * p.stride_time_s, y0, encode((c, SWING))
 

@@ -161,6 +161,20 @@ READINGS: tuple[Reading, ...] = (
         source="we switched to unregulated fixed foot placement (Sec. IV-C); the desired "
         "touchdown position of the swing foot relative to the CoM",
     ),
+    # The law's velocity changes the feedback map. With the speed held by fp_offset_m the
+    # orbit is the same under both options (the offset absorbs (kv + ke)(v_td - v_lo) on a
+    # symmetric gait), so its frozen map is too; with another free parameter it moves.
+    Reading(
+        name="fp_velocity",
+        options=_opts(
+            "fp_velocity_reading", ("instantaneous", "instantaneous"), ("liftoff", "liftoff")
+        ),
+        default="instantaneous",
+        blend="fp_velocity_blend",
+        orbit_changing=True,
+        source="there are a class of foot placement functions based on the mass velocity "
+        "(Sec. II-B); a velocity-based foot placement scheme (Sec. IV-C)",
+    ),
 )
 
 _F = TABLE1_FACTOR
@@ -190,6 +204,14 @@ OPEN_PARAMETERS: tuple[OpenParameter, ...] = (
         "Table 1 value 20 % of the stride divided/multiplied by the factor 2 used for every "
         "Table 1 value (the paper's human timing, push-off from about 50 % to 65-70 %, "
         "lies inside)",
+    ),  # fmt: skip
+    OpenParameter(
+        "pushoff_shape",
+        -1.0,
+        1.0,
+        "the paper gives no formula for the foot-angle trajectory (Fig. 5 is 'an example'); "
+        "the whole family of time warps for which the foot still rises monotonically from "
+        "rest to theta_po in t_po (|kappa| <= 1)",
     ),  # fmt: skip
     OpenParameter(
         "ka_td_Nmprad",

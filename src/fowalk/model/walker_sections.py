@@ -55,7 +55,7 @@ from fowalk.model.equations import (
 )
 from fowalk.model.hybrid import initial_contacts, midstride_state, standing_state
 from fowalk.model.interface import EventSection, StrobeSection
-from fowalk.model.params import on_gait
+from fowalk.model.params import P, on_gait
 
 __all__ = [
     "ENERGY",
@@ -181,6 +181,8 @@ def strobe(params, *, phase: float = 0.3, mode: int | None = None) -> StrobeSect
                 ("tau_r", "s", S.R_TAU, False), ("angle0_r", "rad", S.R_ANGLE0, False)]  # fmt: skip
         if params.model == "ankle" and params.touchdown_neutral_weight > 0.0:
             rows.append(("angle0_l", "rad", S.L_ANGLE0, False))
+        if _reads_liftoff_speed(params):
+            rows.append(("vlo_r", "m/s", S.R_ANCHOR, False))  # the swing leg's sample
     else:
         rows = [("y", "m", S.Y, False), ("vx", "m/s", S.VX, False), ("vy", "m/s", S.VY, False)]
         rows += [*_leg_slots(params, 0, contacts[0]), *_leg_slots(params, 1, contacts[1])]
@@ -209,6 +211,14 @@ def strobe(params, *, phase: float = 0.3, mode: int | None = None) -> StrobeSect
 # ---------------------------------------------------------------------------------------
 # Event sections
 # ---------------------------------------------------------------------------------------
+def _reads_liftoff_speed(params) -> bool:
+    """Whether the placement law reads the swing leg's lift-off velocity (kept in its
+    anchor slot, ``equations.placement_speed``): then that slot is a section coordinate,
+    with feedback on or frozen (frozen, the law is not read and the coordinate's multiplier
+    is 0, but both maps of one orbit share its section)."""
+    return bool(params.vector()[P.FP_V_W] > 0.0)
+
+
 def _leg_slots(params, leg: int, contact: Contact) -> list[tuple]:
     """``(name, unit, index, relative)`` of the slots of ``leg`` the future reads."""
     side = "lr"[leg]
@@ -220,6 +230,8 @@ def _leg_slots(params, leg: int, contact: Contact) -> list[tuple]:
             out.append((f"tau_{side}", "s", slot(leg, 1), False))
         if slow_swing:
             out.append((f"angle0_{side}", "rad", slot(leg, 2), False))
+        if _reads_liftoff_speed(params):
+            out.append((f"vlo_{side}", "m/s", slot(leg, 0), False))
         return out
     out.append((f"{anchor[contact]}_{side}_rel", "m", slot(leg, 0), True))
     if contact == TOE:
@@ -467,7 +479,7 @@ def freeze(params, events) -> tuple:
     for e in events:
         if e.name == "touchdown":
             k, y = "lr"[e.leg], e.y_before
-            dx = float(_py.placement_target(e.t, y, pv))
+            dx = float(_py.placement_target_of(e.t, y, pv, e.leg))
             a = float(y[slot(1 - e.leg, 0)])
             ld = float(_py.rest_length(e.t, pv, e.leg)[0])
             th = math.asin(min(max(dx / params.leg_length_m, -0.95), 0.95))

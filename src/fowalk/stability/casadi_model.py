@@ -17,6 +17,15 @@ entries, the ones the field, the guards and the resets read. The entries after t
 back; they are passed to the model functions as zeros. A model declares the number as
 ``N_DYN`` (default: its ``N_ERR``, :attr:`fowalk.model.interface.Model.n_err`).
 
+A reading's weight that is exactly 0 in the parameters must not change a graph: CasADi
+chooses how it evaluates a Jacobian (forward or reverse sweeps, which columns share one)
+from the graph's sparsity, so a term ``w * x`` with a symbolic ``w = 0`` changes the
+rounding of the Jacobian's entries even though its value is 0. A model lists such slots
+as ``GRAPH_ZERO_PARAMS``; the functions here build one graph per pattern of those slots
+that are 0 in the numeric parameters, with the zero slots as the constant 0 (CasADi then
+drops the terms they multiply), so at the default the graphs are those without the
+reading, node for node.
+
 Mode sequences come from a reference run's event log: an event names its guard by
 ``(name, leg)`` in the mode it left, and the model's transition table gives the reset and
 the slots it writes (:func:`event_of`).
@@ -45,6 +54,7 @@ __all__ = [
     "casadi_mode",
     "casadi_variational",
     "event_of",
+    "graph_zeros",
     "n_dyn",
     "python_function",
 ]
@@ -146,6 +156,39 @@ def _symbols(model: Model, n_p: int) -> tuple[ca.SX, ca.SX, ca.SX, list]:
     return t, y, p, yfull
 
 
+def graph_zeros(model: Model, p: Any) -> tuple[int, ...]:
+    """The model's ``GRAPH_ZERO_PARAMS`` slots that are exactly 0 in the numeric
+    parameter vector ``p`` (module doc); ``()`` for a symbolic ``p``."""
+    slots = getattr(model.module, "GRAPH_ZERO_PARAMS", ())
+    if not slots or isinstance(p, ca.SX | ca.MX):
+        return ()
+    pv = np.asarray(p, dtype=float).ravel()
+    return tuple(int(i) for i in slots if pv[int(i)] == 0.0)
+
+
+def _with_zeros(p: ca.SX, zeros: tuple[int, ...]) -> ca.SX:
+    """``p`` with the entries ``zeros`` replaced by the constant 0."""
+    if not zeros:
+        return p
+    return ca.vertcat(*[ca.SX(0.0) if i in zeros else p[i] for i in range(p.shape[0])])
+
+
+class _ByZeros:
+    """A family of :class:`casadi.Function` (one per :func:`graph_zeros` pattern), called
+    like one: ``f(t, y, p)`` evaluates the graph built for the zero pattern of ``p``."""
+
+    def __init__(self, model: Model, make: Callable[[tuple[int, ...]], ca.Function]) -> None:
+        self._model = model
+        self._make = cache(make)
+
+    def function(self, zeros: tuple[int, ...] = ()) -> ca.Function:
+        """The graph with the parameter slots ``zeros`` taken as the constant 0."""
+        return self._make(tuple(zeros))
+
+    def __call__(self, *args: Any) -> Any:
+        return self._make(graph_zeros(self._model, args[-1]))(*args)
+
+
 def flow_expr(model: Model, mode: int, t: Any, yfull: list, p: Any) -> ca.SX:
     """The first ``n_dyn`` entries of ``flow(t, y, p, mode)`` as one CasADi column."""
     f = casadi_function(model.module.flow)(t, yfull, p, int(mode))
@@ -158,32 +201,41 @@ def _sx(v: Any) -> Any:
 
 
 @cache
-def casadi_mode(model: Model, mode: int, n_p: int) -> ca.Function:
+def casadi_mode(model: Model, mode: int, n_p: int) -> _ByZeros:
     """CasADi field of ``mode``.
 
     Returns
     -------
-    casadi.Function
+    callable
         ``(t [s], y (n_dyn,), p (n_p,)) -> (f (n_dyn,), A (n_dyn, n_dyn))`` with
-        ``f = dy/dt`` and ``A = df/dy``.
+        ``f = dy/dt`` and ``A = df/dy`` (a :class:`casadi.Function` per zero pattern of
+        ``p``, module doc).
     """
-    t, y, p, yf = _symbols(model, n_p)
-    f = flow_expr(model, mode, t, yf, p)
-    return ca.Function(f"mode_{int(mode)}", [t, y, p], [f, ca.jacobian(f, y)], ["t", "y", "p"],
-                       ["f", "A"])  # fmt: skip
+
+    def make(zeros: tuple[int, ...]) -> ca.Function:
+        t, y, p, yf = _symbols(model, n_p)
+        f = flow_expr(model, mode, t, yf, _with_zeros(p, zeros))
+        return ca.Function(f"mode_{int(mode)}", [t, y, p], [f, ca.jacobian(f, y)],
+                           ["t", "y", "p"], ["f", "A"])  # fmt: skip
+
+    return _ByZeros(model, make)
 
 
 @cache
-def casadi_variational(model: Model, mode: int, n_p: int) -> ca.Function:
+def casadi_variational(model: Model, mode: int, n_p: int) -> _ByZeros:
     """Augmented field ``(t, w, p) -> dw/dt`` with ``w = [y; vec(Phi)]`` (column-major),
-    shape ``(n_dyn + n_dyn**2,)``."""
+    shape ``(n_dyn + n_dyn**2,)`` (one graph per zero pattern of ``p``, module doc)."""
     nd = n_dyn(model)
-    t, y, p, _ = _symbols(model, n_p)
-    phi = ca.SX.sym("phi", nd * nd)
-    f, A = casadi_mode(model, mode, n_p)(t, y, p)
-    dphi = ca.mtimes(A, ca.reshape(phi, nd, nd))
-    return ca.Function(f"var_{int(mode)}", [t, ca.vertcat(y, phi), p],
-                       [ca.vertcat(f, ca.reshape(dphi, nd * nd, 1))])  # fmt: skip
+
+    def make(zeros: tuple[int, ...]) -> ca.Function:
+        t, y, p, _ = _symbols(model, n_p)
+        phi = ca.SX.sym("phi", nd * nd)
+        f, A = casadi_mode(model, mode, n_p).function(zeros)(t, y, p)
+        dphi = ca.mtimes(A, ca.reshape(phi, nd, nd))
+        return ca.Function(f"var_{int(mode)}", [t, ca.vertcat(y, phi), p],
+                           [ca.vertcat(f, ca.reshape(dphi, nd * nd, 1))])  # fmt: skip
+
+    return _ByZeros(model, make)
 
 
 def guard_expr(guard: Guard, t: Any, yfull: list, p: Any) -> Any:
@@ -214,27 +266,33 @@ def reset_expr(model: Model, guard: Guard, tr: Transition, t: Any, y: Any, yfull
 
 @cache
 def casadi_event(model: Model, mode: int, name: str, leg: int, variant: int,
-                 n_p: int) -> ca.Function:  # fmt: skip
+                 n_p: int) -> _ByZeros:  # fmt: skip
     """CasADi guard and reset of event ``(name, leg)`` leaving ``mode``.
 
     Returns
     -------
-    casadi.Function
+    callable
         ``(t [s], y (n_dyn,), p) -> (g, g_t, g_y (1, n_dyn), R (n_dyn,), R_t (n_dyn,),
         R_y (n_dyn, n_dyn))``: guard value with its time and state derivatives, and the
-        reset map (identity off the Transition's slots) with its derivatives.
+        reset map (identity off the Transition's slots) with its derivatives (a
+        :class:`casadi.Function` per zero pattern of ``p``, module doc).
     """
     guard, tr = event_of(model, mode, name, leg, variant)
-    t, y, p, yf = _symbols(model, n_p)
-    g = _sx(guard_expr(guard, t, yf, p))
-    R = reset_expr(model, guard, tr, t, y, yf, p)
-    return ca.Function(
-        _name("event", name, "body" if leg < 0 else f"leg{leg}"),
-        [t, y, p],
-        [g, ca.jacobian(g, t), ca.jacobian(g, y), R, ca.jacobian(R, t), ca.jacobian(R, y)],
-        ["t", "y", "p"],
-        ["g", "g_t", "g_y", "R", "R_t", "R_y"],
-    )
+
+    def make(zeros: tuple[int, ...]) -> ca.Function:
+        t, y, p, yf = _symbols(model, n_p)
+        pz = _with_zeros(p, zeros)
+        g = _sx(guard_expr(guard, t, yf, pz))
+        R = reset_expr(model, guard, tr, t, y, yf, pz)
+        return ca.Function(
+            _name("event", name, "body" if leg < 0 else f"leg{leg}"),
+            [t, y, p],
+            [g, ca.jacobian(g, t), ca.jacobian(g, y), R, ca.jacobian(R, t), ca.jacobian(R, y)],
+            ["t", "y", "p"],
+            ["g", "g_t", "g_y", "R", "R_t", "R_y"],
+        )
+
+    return _ByZeros(model, make)
 
 
 # ---------------------------------------------------------------------------------------
