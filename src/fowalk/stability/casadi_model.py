@@ -174,7 +174,7 @@ def _with_zeros(p: ca.SX, zeros: tuple[int, ...]) -> ca.SX:
 
 
 class _ByZeros:
-    """A family of :class:`casadi.Function` (one per :func:`graph_zeros` pattern), called
+    """A family of ``casadi.Function`` (one per :func:`graph_zeros` pattern), called
     like one: ``f(t, y, p)`` evaluates the graph built for the zero pattern of ``p``."""
 
     def __init__(self, model: Model, make: Callable[[tuple[int, ...]], ca.Function]) -> None:
@@ -208,7 +208,7 @@ def casadi_mode(model: Model, mode: int, n_p: int) -> _ByZeros:
     -------
     callable
         ``(t [s], y (n_dyn,), p (n_p,)) -> (f (n_dyn,), A (n_dyn, n_dyn))`` with
-        ``f = dy/dt`` and ``A = df/dy`` (a :class:`casadi.Function` per zero pattern of
+        ``f = dy/dt`` and ``A = df/dy`` (a ``casadi.Function`` per zero pattern of
         ``p``, module doc).
     """
 
@@ -275,7 +275,7 @@ def casadi_event(model: Model, mode: int, name: str, leg: int, variant: int,
         ``(t [s], y (n_dyn,), p) -> (g, g_t, g_y (1, n_dyn), R (n_dyn,), R_t (n_dyn,),
         R_y (n_dyn, n_dyn))``: guard value with its time and state derivatives, and the
         reset map (identity off the Transition's slots) with its derivatives (a
-        :class:`casadi.Function` per zero pattern of ``p``, module doc).
+        ``casadi.Function`` per zero pattern of ``p``, module doc).
     """
     guard, tr = event_of(model, mode, name, leg, variant)
 
