@@ -11,13 +11,11 @@ period of 1 to 4 strides within 2e-3 m/s).
 What "frozen at the orbit's value" holds fixed is the gait's ``fp_frozen_reading``: the
 target ahead of the CoM (``fp_frozen_dx_m``), the step from the stance foot
 (``fp_frozen_step_m``) or the inter-leg angle (``fp_frozen_interleg_rad``). The orbit's
-values of all three (:func:`fowalk.stability.orbits.frozen_placement`) are set before the
-run, so the frozen branch at offset 0 lands the feet where the feedback did whatever the
-reading. ``run_switch_off`` offsets ``fp_frozen_dx_m`` only; a reading that reads another
-value (or a blend of two) gets its -+ branches from one run each with every held value
-offset by the same amount (the angle by ``delta_m / leg_length_m``, ``delta_m`` at the
-foot of a near-vertical leg), of which the branch at the same ``fp_frozen_dx_m`` offset
-is kept. The walk before the switch is the same in every run (deterministic).
+values of all three (:func:`fowalk.stability.orbits.frozen_placement`) are set by
+``run_switch_off`` (:func:`fowalk.sweeps.switchoff.held_placement`), so the frozen branch at
+offset 0 lands the feet where the feedback did whatever the reading, and the -+ branches
+move the value the reading holds (the angle by ``delta_m / leg_length_m``, ``delta_m`` at
+the foot of a near-vertical leg).
 """
 
 from __future__ import annotations
@@ -31,7 +29,7 @@ import numpy as np
 
 from fowalk.model.params import ParameterError
 from fowalk.model.registry import model_of
-from fowalk.stability.orbits import NoFeedback, Orbit, StrideFailed, find_orbit, frozen_placement
+from fowalk.stability.orbits import NoFeedback, Orbit, StrideFailed, find_orbit
 from fowalk.sweeps.switchoff import AFTER_S, BEFORE_S, DELTA_M, DELTA_RANGE, run_switch_off
 
 __all__ = ["SwitchOffBranch", "SwitchOffCheck", "SwitchOffStatus", "switch_off_check"]
@@ -260,26 +258,10 @@ def switch_off_check(
 
 def _run(prm, orbit: Orbit, *, before_s, after_s, delta_m, engine) -> SwitchOffCheck:
     common = dict(before_s=before_s, after_s=after_s, delta_m=delta_m)
-    _, info = frozen_placement(orbit)  # run_switch_off's own call: the same frozen values
-    values = {"fp_frozen_dx_m": float(info["frozen_dx_m"]),
-              "fp_frozen_step_m": float(info["frozen_step_m"]),
-              "fp_frozen_interleg_rad": float(info["frozen_interleg_rad"])}  # fmt: skip
+    rep, _ = run_switch_off(prm, start="orbit", orbit=orbit, engine=engine, before_s=before_s,
+                            after_s=after_s, delta_m=delta_m)  # fmt: skip
     reading = str(getattr(prm, "fp_frozen_reading", "com"))
-    dx_only = reading == "com" and float(getattr(prm, "fp_frozen_blend", 0.0)) == 0.0
-
-    def held(offset: float):
-        p = dataclasses.replace(prm, fp_frozen_step_m=values["fp_frozen_step_m"] + offset,
-                                fp_frozen_interleg_rad=values["fp_frozen_interleg_rad"]
-                                + offset / float(prm.leg_length_m))  # fmt: skip
-        return p, dataclasses.replace(orbit, params=p)
-
-    def one(offset: float) -> dict:
-        p, o = held(offset)
-        rep, _ = run_switch_off(p, start="orbit", orbit=o, engine=engine, before_s=before_s,
-                                after_s=after_s, delta_m=delta_m)  # fmt: skip
-        return rep
-
-    rep = one(0.0)
+    values = (rep.get("orbit") or {}).get("frozen_values") or {}
     base = dict(frozen_reading=reading, frozen_values=values, report=rep, **common)
     if rep.get("status") == "no_orbit":
         return SwitchOffCheck(SwitchOffStatus.NO_GAIT, "no orbit", **base)
@@ -290,8 +272,7 @@ def _run(prm, orbit: Orbit, *, before_s, after_s, delta_m, engine) -> SwitchOffC
                f"{rep['before']['message']}")  # fmt: skip
         return SwitchOffCheck(SwitchOffStatus.FELL_BEFORE_SWITCH, msg, **base)
     rows = rep["branches"]  # control, frozen 0, -delta, +delta (run_switch_off's order)
-    minus = rows[2] if dx_only else one(-delta_m)["branches"][2]
-    plus = rows[3] if dx_only else one(delta_m)["branches"][3]
+    minus, plus = rows[2], rows[3]
     branches = (_branch(rows[0], "control", math.nan), _branch(rows[1], "frozen", 0.0),
                 _branch(minus, "frozen-", -delta_m), _branch(plus, "frozen+", delta_m))  # fmt: skip
     sp = {b.name: b.speed_mps if b.walking else math.nan for b in branches}

@@ -8,7 +8,10 @@
    state and contacts (``t0`` = the end time). ``v`` is the orbit's own touchdown value
    (:func:`fowalk.stability.orbits.frozen_placement`) and ``v -+ delta_m`` (default 1 cm), plus a
    control branch that keeps the feedback on. From standing (no orbit), ``v`` is the mean
-   placement target of the last two touchdowns before the switch.
+   placement target of the last two touchdowns before the switch. Every reading's held
+   value (``fp_frozen_reading``: the target ahead of the CoM, the step from the stance
+   foot, the inter-leg angle) is set from the same touchdowns, and the offset moves the
+   one the reading holds (:func:`held_placement`).
 3. Each branch reports its new steady speed, or the fall and when. The steady speed is
    the mean over one period of the stride speeds (left touchdown to left touchdown) once
    they repeat with a period of 1 to 4 strides within ``2e-3`` m/s over two periods; a
@@ -28,7 +31,7 @@ from fowalk.model.equations import S
 from fowalk.model.params import ParameterError, Range, WalkerParams
 from fowalk.util import get_logger
 
-__all__ = ["AFTER_S", "BEFORE_S", "DELTA_M", "DELTA_RANGE", "run_switch_off"]
+__all__ = ["AFTER_S", "BEFORE_S", "DELTA_M", "DELTA_RANGE", "held_placement", "run_switch_off"]
 
 #: Offset (m) of the two nearby frozen placements around the orbit's value.
 DELTA_M = 0.01
@@ -85,16 +88,53 @@ def steady_speed(v: np.ndarray, dt: np.ndarray | None = None) -> dict:
     }
 
 
-def _placement_at_touchdowns(r, params: WalkerParams, n: int = 2) -> float:
-    """Mean placement target (m) the law gave at the last ``n`` touchdowns of run ``r``."""
-    from fowalk.model.backend import build
+def _frozen_at_touchdowns(r, params: WalkerParams, n: int = 2) -> dict:
+    """The held values (:func:`fowalk.model.walker_sections.freeze`'s ``info``) of the
+    last ``n`` touchdowns of run ``r``: what the law gave there, under every reading."""
+    from fowalk.model.walker_sections import freeze
 
-    py = build("python")
-    pv = params.vector()
     td = r.events_of("touchdown")[-n:]
     if not td:
         raise RuntimeError("no touchdown before the switch: nothing to freeze")
-    return float(np.mean([py.placement_target(e.t, e.y_before, pv) for e in td]))
+    return freeze(params, td)[1]
+
+
+def held_placement(params: WalkerParams, info: dict, offset_m: float) -> WalkerParams:
+    """``params`` with placement frozen at the held values ``info`` (``frozen_dx_m``,
+    ``frozen_step_m``, ``frozen_interleg_rad``), the one the reading holds moved by
+    ``offset_m`` (m).
+
+    Every reading's value is set, so the branch at offset 0 lands the feet where the law
+    did whichever value ``fp_frozen_reading`` (or ``fp_frozen_blend``) reads. The offset
+    moves the value that is read: the target ahead of the CoM (``com``), the step from the
+    stance foot (``stance-foot``; both under a blend) or the inter-leg angle by
+    ``offset_m / leg_length_m`` (``leg-angle``: ``offset_m`` at the foot of a near-vertical
+    leg).
+    """
+    reading = params.fp_frozen_reading
+    blend = params.fp_frozen_blend != 0.0
+    dx_off = offset_m if reading == "com" else 0.0
+    step_off = offset_m if reading == "stance-foot" or blend else 0.0
+    angle_off = offset_m / params.leg_length_m if reading == "leg-angle" else 0.0
+    return dataclasses.replace(
+        params,
+        fp_feedback=False,
+        fp_frozen_dx_m=float(info["frozen_dx_m"]) + dx_off,
+        fp_frozen_step_m=float(info["frozen_step_m"]) + step_off,
+        fp_frozen_interleg_rad=float(info["frozen_interleg_rad"]) + angle_off,
+    )
+
+
+def _branch_name(params: WalkerParams, dx: float, offset: float) -> str:
+    if params.fp_frozen_reading == "com" and params.fp_frozen_blend == 0.0:
+        return f"frozen {dx:.4f} m ({100 * offset:+.0f} cm)"
+    return f"frozen {params.fp_frozen_reading} ({100 * offset:+.0f} cm)"
+
+
+def _held_values(info: dict) -> dict[str, float]:
+    """The held values as the parameter fields they set."""
+    return {f"fp_{k}": float(info[k]) for k in ("frozen_dx_m", "frozen_step_m",
+                                                "frozen_interleg_rad")}  # fmt: skip
 
 
 def _touchdown_anchors(r) -> np.ndarray:
@@ -241,6 +281,7 @@ def run_switch_off(
             sec = orbit.section
         _, finfo = frozen_placement(orbit)
         report["orbit"]["frozen_dx_m"] = finfo["frozen_dx_m"]
+        report["orbit"]["frozen_values"] = _held_values(finfo)
         report["start"] = "orbit"
     else:
         t0, y0, c0 = 0.0, None, None
@@ -273,20 +314,20 @@ def run_switch_off(
         report["elapsed_s"] = time.perf_counter() - t_wall
         return report, series
     if orbit is not None:
-        base, base_src = report["orbit"]["frozen_dx_m"], "orbit touchdown value"
+        held, base_src = finfo, "orbit touchdown value"
     else:
-        base, base_src = _placement_at_touchdowns(r1, params), "last two touchdowns"
+        held, base_src = _frozen_at_touchdowns(r1, params), "last two touchdowns"
+    base = float(held["frozen_dx_m"])
     report.update(status="switched", t_switch_s=t_switch, frozen_base_m=base,
-                  frozen_base_source=base_src)  # fmt: skip
+                  frozen_base_source=base_src, frozen_reading=params.fp_frozen_reading,
+                  frozen_values=_held_values(held))  # fmt: skip
     branches = [
         ("feedback on (control)", params),
         *[
-            (f"frozen {v:.4f} m ({d:+.0f} cm)", dataclasses.replace(
-                params, fp_feedback=False, fp_frozen_dx_m=float(v)))
-            for d, v in ((0, base), (-100 * delta_m, base - delta_m),
-                         (100 * delta_m, base + delta_m))
+            (_branch_name(params, base + d, d), held_placement(params, held, d))
+            for d in (0.0, -delta_m, delta_m)
         ],
-    ]  # fmt: skip
+    ]
     out = []
     for name, p2 in branches:
         say(f"branch {name}: {after_s:g} s")
