@@ -116,3 +116,22 @@ def test_bad_arguments_are_named_errors():
         run_map("case2", AXES, n=N, speed=-1.0)
     with pytest.raises(ParameterError, match="frozen_readings"):
         run_map("case2", AXES, n=N, frozen_readings=("heel",))
+
+
+@pytest.mark.slow
+def test_draw_atlas_map_draws_into_the_given_axes(serial_map, tmp_path):
+    import matplotlib
+    from matplotlib.figure import Figure
+
+    from fowalk.viz.atlas import draw_atlas_map, plot_atlas_map
+
+    backend = matplotlib.get_backend()
+    ds, out = serial_map
+    fig = Figure()
+    ax = fig.subplots()
+    assert draw_atlas_map(ds, ax=ax, reading="leg-angle") is ax
+    assert ax.collections  # the image (and any outline)
+    assert plot_atlas_map(out, tmp_path / "map.png").stat().st_size > 0
+    assert matplotlib.get_backend() == backend
+    with pytest.raises(ValueError, match="reading = 'heel'"):
+        draw_atlas_map(ds, ax=ax, reading="heel")
