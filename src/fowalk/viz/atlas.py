@@ -70,8 +70,7 @@ def draw_atlas_map(ds_or_path: Any, *, ax: Axes | None = None, reading: str = "c
     fig, ax = panels(ax, 1, 1, figsize=(6.4, 4.8), dpi=120)
     import matplotlib as mpl
 
-    cmap = mpl.colormaps["RdBu_r"].copy()
-    cmap.set_bad("#bbbbbb")
+    cmap = mpl.colormaps["RdBu_r"].with_extremes(bad="#bbbbbb")
     finite = lam[np.isfinite(lam)]
     lo = min(float(finite.min()), 0.99) if finite.size else 0.5
     hi = max(float(finite.max()), 1.01) if finite.size else 1.5
