@@ -4,7 +4,8 @@
 reference engine's and the fast engine's wall time per stride, their ratio, the batch
 throughput on all cores and the largest difference between the two engines' states.
 :func:`bench_continuation` measures the continuation of a branch of gaits: accepted
-points per second with both multiplier sets at every point.
+points per second with both multiplier sets at every point. :func:`bench_atlas` measures a
+two-parameter atlas map: cells per second and the total time.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from fowalk.model.backend import bind
 from fowalk.model.registry import get_model, model_of
 from fowalk.model.registry import preset as get_preset
 
-__all__ = ["bench_continuation", "bench_engine", "machine_info", "walking_start"]
+__all__ = ["bench_atlas", "bench_continuation", "bench_engine", "machine_info", "walking_start"]
 
 
 def walking_start(
@@ -396,6 +397,96 @@ def bench_continuation(
     }
     out.update(machine_info())
     return out
+
+
+#: The atlas map's target: 64 x 64 cells on 2 cores within this many seconds.
+ATLAS_TARGET_S = 300.0
+
+
+def bench_atlas(
+    preset: str = "case2",
+    map: str = "pushoff",  # noqa: A002 - the map's name, as in fowalk atlas --maps
+    *,
+    n: int = 64,
+    backend: str = "loky",
+    n_jobs: int | None = 2,
+    out: str | None = None,
+) -> dict[str, Any]:
+    """Time an atlas map (``fowalk bench --atlas``): :func:`fowalk.atlas.maps.run_map`.
+
+    The whole map is timed: the serial seed column (its first cell by the homotopy from
+    the preset's gait), then the rows on ``backend`` with ``n_jobs`` workers (their start,
+    and each worker's load of the engine from the disk cache, included). The first numba
+    compile in this process is excluded.
+
+    Parameters
+    ----------
+    preset : str
+        The base preset.
+    map : str
+        A name of :data:`fowalk.atlas.maps.MAPS`.
+    n : int
+        Cells along each axis.
+    backend : {"loky", "serial", "dask"}
+    n_jobs : int, optional
+        Workers (default 2: the target is for 2 cores).
+    out : str, optional
+        Map file to write (default: none; an existing file would be resumed, so a timing
+        writes a new one).
+
+    Returns
+    -------
+    dict
+        ``total_s`` (the map's wall time), ``cells``, ``cells_per_s``, ``seed_column_s``,
+        ``s_per_cell_per_worker`` (wall time x workers / cells), ``target_s``,
+        ``target_met``, the cell counts by status and of admissible and frozen-stable
+        cells (per frozen reading), the settings and the machine (:func:`machine_info`).
+    """
+    from fowalk.atlas.maps import STATUSES, run_map
+    from fowalk.sim import engine
+    from fowalk.sweeps.grid import n_workers
+
+    p = get_preset(preset)
+    t = time.perf_counter()
+    engine.compile_engine(params=p)  # excluded: a first compile, or the disk cache's load
+    compile_s = time.perf_counter() - t
+    t = time.perf_counter()
+    ds = run_map(preset, map, n=n, backend=backend, n_jobs=n_jobs, out=out, resume=False)
+    wall = time.perf_counter() - t
+    status = np.asarray(ds["status"].values)
+    ok = status == STATUSES.index("ok")
+    fz = np.asarray(ds["frozen_max_modulus"].values)
+    adm = ok & (np.asarray(ds["admissible"].values) == 1)
+    readings = [str(r) for r in ds["frozen_reading"].values]
+    workers = 1 if backend == "serial" else n_workers(n_jobs)
+    out_d: dict[str, Any] = {
+        "preset": preset,
+        "map": map,
+        "x_field": ds.attrs["x_field"],
+        "y_field": ds.attrs["y_field"],
+        "n": int(n),
+        "backend": backend,
+        "workers": workers,
+        "cells": int(status.size),
+        "total_s": wall,
+        "cells_per_s": status.size / wall,
+        "seed_column_s": float(ds.attrs["seed_column_s"]),
+        "s_per_cell_per_worker": wall * workers / status.size,
+        "target_s": ATLAS_TARGET_S,
+        "target_met": bool(int(n) >= 64 and wall <= ATLAS_TARGET_S),
+        "compile_s": compile_s,
+        "status_counts": {s: int((status == k).sum()) for k, s in enumerate(STATUSES)},
+        "admissible_cells": int(adm.sum()),
+        "frozen_stable_cells": {
+            r: int((ok & (fz[..., i] < 1.0)).sum()) for i, r in enumerate(readings)
+        },  # fmt: skip
+        "admissible_frozen_stable_cells": {
+            r: int((adm & (fz[..., i] < 1.0)).sum()) for i, r in enumerate(readings)
+        },  # fmt: skip
+        "feedback_stable_cells": int((ok & (np.asarray(ds["max_modulus"].values) < 1)).sum()),
+    }
+    out_d.update(machine_info())
+    return out_d
 
 
 class _CountingProblem:

@@ -570,7 +570,8 @@ def run_map(
         ``frozen_max_modulus``, ``admissible`` and ``ok_<criterion>`` (1 / 0 / -1 not
         applicable or no gait), ``speed`` (m/s), ``free_value``, ``heel_off_pct``,
         ``toe_off_pct`` (% of the stride), ``done``; ``attrs["elapsed_s"]``,
-        ``attrs["computed_rows"]`` for this call (not stored in the file).
+        ``attrs["computed_rows"]`` and ``attrs["seed_column_s"]`` (the serial seed
+        column's wall time) for this call (not stored in the file).
 
     Raises
     ------
@@ -629,9 +630,11 @@ def run_map(
             write_dataset(out, ds)
             journal = BlockJournal(out, settings_key(ds, _KEY_ATTRS))
     pending_rows = np.flatnonzero(~(arrays[DONE] == 1).all(axis=1))
-    computed = 0
+    computed, t_seed = 0, 0.0
     if pending_rows.size:
+        t = time.perf_counter()
         seeds = _seed_column(task, progress_bar=progress_bar)
+        t_seed = time.perf_counter() - t
         cells = (pending_rows[:, None] * nx + np.arange(nx)[None, :]).reshape(-1)
         try:
             computed = run_grid(cells, RowCells(task, seeds), arrays, backend=backend,
@@ -645,4 +648,5 @@ def run_map(
     ds = _dataset(task, params, spec, arrays)
     ds.attrs["elapsed_s"] = time.perf_counter() - t0
     ds.attrs["computed_rows"] = computed // nx
+    ds.attrs["seed_column_s"] = t_seed
     return ds

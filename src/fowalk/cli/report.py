@@ -14,6 +14,7 @@ POINTS = Option(
     Range(1, 10000, integer=True),
     "with --continuation: the branch's largest number of points",
 )
+MAP_CELLS = Option("--n", Range(2, 512, integer=True), "with --atlas: cells along each axis")
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -51,7 +52,19 @@ def _bench_continuation(args: argparse.Namespace) -> int:
     return _print_bench(res, args.json)
 
 
+def _bench_atlas(args: argparse.Namespace) -> int:
+    """``fowalk bench --atlas``: cells per second of a case-2 atlas map."""
+    from fowalk.bench import bench_atlas
+
+    if args.model or args.preset not in (None, "case2") or args.continuation:
+        raise UsageError("--atlas times the case2 pushoff map; --preset, --model and "
+                         "--continuation are for the other benchmarks")  # fmt: skip
+    return _print_bench(bench_atlas(n=args.n), args.json)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
+    if getattr(args, "atlas", False):
+        return _bench_atlas(args)
     if args.continuation:
         return _bench_continuation(args)
     try:
@@ -92,6 +105,13 @@ def add_parsers(sub) -> None:
         "case2 branch in fp_kv with both multiplier sets (key points_per_s)",
     )
     POINTS.add(sp, default=40)
+    sp.add_argument(
+        "--atlas",
+        action="store_true",
+        help="time an atlas map instead: the case2 pushoff map, N x N cells, loky on 2 "
+        "workers (keys cells_per_s, total_s; target 64 x 64 in 300 s)",
+    )
+    MAP_CELLS.add(sp, default=64)
     sp.add_argument("--json", action="store_true")
     sp.set_defaults(func=cmd_bench)
 
