@@ -44,13 +44,17 @@ from fowalk.model.params import ParameterError
 from fowalk.model.registry import model_of
 from fowalk.stability.orbits import guess_section
 
-__all__ = ["FROZEN_READINGS", "AtlasPoint", "PointStatus", "evaluate_point"]
+__all__ = ["FALLBACKS", "FROZEN_READINGS", "AtlasPoint", "PointStatus", "evaluate_point"]
 
 #: The frozen-placement readings of the walker (``fp_frozen_reading``).
 FROZEN_READINGS = ("com", "stance-foot", "leg-angle")
 
 #: Points of the homotopy from a preset (or a seed) to the parameters before it gives up.
 HOMOTOPY_POINTS = 200
+
+#: Relative speed error below which Newton restores the imposed speed directly (above it,
+#: the free field is continued to the speed first).
+SPEED_NEWTON = 0.01
 
 #: Corrector tolerance at the point (scaled residual, as the continuation's default).
 TOL = 1e-10
@@ -260,6 +264,51 @@ def _onto(names_to: tuple, names_from: tuple, x_from: np.ndarray, fill: np.ndarr
     return x
 
 
+def _key(x, p) -> tuple:
+    return float(p), np.asarray(x, dtype=float).tobytes()
+
+
+class _Charted(GaitProblem):
+    """A :class:`GaitProblem` that remembers which chart (section) evaluated each point.
+
+    The continuation moves a stroboscopic section away from the orbit's events
+    (:meth:`GaitProblem.rechart`) and keeps the new chart to itself; the branch's points
+    carry only their unknowns. Every chart is a shallow copy of this problem, so they share
+    ``charts_seen``: ``(p, x) -> chart`` of the points evaluated with stability (the
+    accepted ones among them), from which the homotopy's last point gets its section.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.charts_seen: dict[tuple, GaitProblem] = {}
+
+    def evaluate(self, x, p, *, jacobian: bool = True, stability: bool = True):
+        ev = super().evaluate(x, p, jacobian=jacobian, stability=stability)
+        if stability and ev.ok:
+            seen = self.charts_seen
+            seen[_key(x, p)] = self
+            while len(seen) > 64:  # the last accepted point is among the latest
+                seen.pop(next(iter(seen)))
+        return ev
+
+
+def _follow(prob: _Charted, x0, p0, p_range, direction, *, stop=None):
+    """``continue_branch`` from ``(x0, p0)``: its last point, that point's chart and the
+    branch (``stop(point)`` a reason to end it there, as the engine's callback)."""
+    chart = [prob]
+
+    def accepted(point):
+        chart[0] = prob.charts_seen.get(_key(point.x, point.p), chart[0])
+        return None if stop is None else stop(point)
+
+    branch = continue_branch(prob, x0, p0, p_range=tuple(p_range), direction=direction,
+                             detect=(), max_points=HOMOTOPY_POINTS, callback=accepted)  # fmt: skip
+    if not branch.points:
+        raise _Fail(PointStatus.NO_GAIT, f"no start of the branch in {prob.param}: "
+                    f"{branch.end.value} ({branch.end_message})")  # fmt: skip
+    return branch.points[-1], chart[0], branch
+
+
 class _Fail(Exception):
     """An outcome that ends the evaluation: ``(status, message)``."""
 
@@ -293,37 +342,135 @@ class _Context:
                            speed=self.speed, frozen=True, engine=self.engine,
                            rechart=False, monitors=True)  # fmt: skip
 
-    def homotopy(self, start, toward: dict, section, z0, names0=None):
-        """The unknowns (and section) at the target reached from ``start`` along the
-        homotopy to ``toward``; ``z0`` the start's section state (or ``(x, names)`` with
-        ``names0``)."""
-        kw = dict(free=self.free, speed=self.speed, engine=self.engine, rechart=False,
-                  monitors=False)  # fmt: skip
+    def homotopy(self, start, toward: dict, section, z0, names0=None, *, hold_speed=True):
+        """The unknowns, their names and the section at the target reached from ``start``
+        along the homotopy to ``toward``; ``z0`` the start's section state named
+        ``names0`` (the section's names by default).
+
+        ``hold_speed``: the speed is held along the path by the free field; else the free
+        field keeps the start's value and the speed drifts (:meth:`restore_speed`).
+        """
+        toward = {k: v for k, v in toward.items() if k != self.free}
+        kw = dict(engine=self.engine, monitors=False, frozen=False, section=section)
+        if hold_speed:
+            kw.update(free=self.free, speed=self.speed)
         if toward:
-            prob = GaitProblem(start, None, toward=toward, section=section, frozen=False, **kw)
+            prob = _Charted(start, None, toward=toward, **kw)
         else:
-            prob = GaitProblem(start, self.param, section=section, frozen=False, **kw)
+            prob = _Charted(start, self.param, **kw)
         z = _start_state(prob, z0, names0)
         try:
             x0, p0, _ = start_point(prob, z)
         except RuntimeError as exc:
             raise _Fail(PointStatus.NO_GAIT, str(exc)) from None
-        if not toward:
-            return x0, prob.names, prob.section
-        branch = continue_branch(prob, x0, p0, p_range=(0.0, 1.0), direction=1,
-                                 max_points=HOMOTOPY_POINTS, detect=())  # fmt: skip
-        last = branch.points[-1] if branch.points else None
-        if last is None or abs(last.p - 1.0) > 1e-9:
-            at = "" if last is None else f" at s = {last.p:.4g}"
-            raise _Fail(PointStatus.NO_GAIT, f"the homotopy toward {sorted(toward)} ended{at}: "
-                        f"{branch.end.value} ({branch.end_message})")  # fmt: skip
-        return last.x, tuple(last.names), prob.section
+        chart = prob
+        if toward:
+            last, chart, branch = _follow(prob, x0, p0, (0.0, 1.0), 1)
+            if abs(last.p - 1.0) > 1e-9:
+                raise _Fail(PointStatus.NO_GAIT,
+                            f"the homotopy toward {sorted(toward)}"
+                            f"{' at the imposed speed' if hold_speed else ''} ended at s = "
+                            f"{last.p:.4g}: {branch.end.value} ({branch.end_message})")  # fmt: skip
+            x0 = last.x
+        x, names = np.asarray(x0, dtype=float), tuple(chart.names)
+        if not hold_speed:
+            x, names = np.append(x, float(getattr(start, self.free))), (*names, self.free)
+        return x, names, chart.section
+
+    def restore_speed(self, x, names, section):
+        """From a gait of the target at another speed (``x`` named ``names``, the free
+        field last), the branch in the free field to where the speed crosses the imposed
+        one: that point's unknowns, names and section (Newton at the speed follows), and
+        None; if neither direction crosses it (a fall, a grazing the branch does not pass),
+        the end nearest the speed and why (Newton may still reach the speed from there:
+        across a grazing the continuation did not pass)."""
+        c0 = float(x[list(names).index(self.free)])
+        base = dataclasses.replace(self.params, **{self.free: c0})
+        prob = _Charted(base, self.free, section=section, engine=self.engine, monitors=False,
+                        frozen=False)  # fmt: skip
+        x0 = _onto(prob.names, names, x, np.zeros(len(prob.names)))
+        ev = prob.evaluate(x0, c0, jacobian=False, stability=False)
+        if not ev.ok:
+            raise _Fail(
+                _KIND.get(ev.failure.kind, PointStatus.FAILED),
+                f"the gait before the speed is restored: {ev.failure.message}",
+            )
+        v0 = float(ev.outputs["speed_mps"])
+        if abs(v0 - self.speed) <= SPEED_NEWTON * self.speed:
+            return x, names, section, None
+        side = math.copysign(1.0, v0 - self.speed)
+
+        def crossed(point):  # stop at the first point past the imposed speed
+            return "crossed" if side * (point.outputs["speed_mps"] - self.speed) <= 0 else None
+
+        why, best = [], None
+        for direction in (1, -1):
+            last, chart, branch = _follow(prob, x0, c0, prob.p_range, direction, stop=crossed)
+            end = (np.append(last.x, last.p), (*chart.names, self.free), chart.section)
+            if branch.end_message == "crossed":
+                return (*end, None)
+            gap = abs(last.outputs.get("speed_mps", math.inf) - self.speed)
+            if best is None or gap < best[0]:
+                best = (gap, end)
+            why.append(f"{self.free} {'up' if direction > 0 else 'down'} from {c0:.4g}: "
+                       f"{branch.end.value} at {last.p:.4g} ({branch.end_message}), speed "
+                       f"{last.outputs.get('speed_mps', math.nan):.4g} m/s")  # fmt: skip
+        return (*best[1], f"the gait at {v0:.4g} m/s does not reach {self.speed:g} m/s "
+                f"along {self.free}: {'; '.join(why)}")  # fmt: skip
+
+    def reach(self, start, toward: dict, section, z0, names0, how: str) -> AtlasPoint:
+        """:meth:`finish` after a homotopy from ``start``: first with the free field at
+        the start's value (the path ``fowalk orbit`` takes) and the speed restored along
+        the free field at the end (:meth:`restore_speed`), then, if that fails, with the
+        speed held along the path."""
+        note = None
+        try:
+            x, names, sec = self.homotopy(start, toward, section, z0, names0, hold_speed=False)
+            x, names, sec, note = self.restore_speed(x, names, sec)
+            return self.finish(sec, x, names, how)
+        except _Fail as exc:
+            first = exc.message if note is None else f"{note}; {exc.message}"
+        try:
+            x, names, sec = self.homotopy(start, toward, section, z0, names0, hold_speed=True)
+            return self.finish(sec, x, names, how + " at the imposed speed")
+        except _Fail as exc:
+            raise _Fail(exc.status, f"{first}; {exc.message}") from None
 
     def finish(self, section, x_guess, names_guess, how: str) -> AtlasPoint:
         """Newton at the target from the guess, then the full evaluation."""
         prob = self.problem(section)
         p = float(getattr(self.params, self.param))
-        x = _onto(prob.names, names_guess, x_guess, np.zeros(len(prob.names)))
+        fill = np.zeros(len(prob.names))
+        fill[-1] = float(getattr(self.params, self.free))
+        x = _onto(prob.names, names_guess, x_guess, fill)
+        x = self.newton(prob, x, p, how)
+        ev = prob.evaluate(x, p, jacobian=False, stability=True)
+        if not ev.ok:
+            raise _Fail(_KIND.get(ev.failure.kind, PointStatus.FAILED),
+                        f"the gait could not be evaluated: {ev.failure.message}")  # fmt: skip
+        frozen = self.frozen(prob, x, p, ev)
+        period = float(ev.outputs["period_s"])
+        speed = float(ev.outputs["speed_mps"])
+        sec = prob.section
+        return AtlasPoint(
+            settings=self.settings, preset=self.preset, status=PointStatus.OK,
+            message=f"reached {how}", free=self.free, free_value=float(x[-1]),
+            speed_mps=speed, period_s=period, x=np.array(x, dtype=float),
+            names=tuple(prob.names), multipliers=_eigs(ev.map_jacobian),
+            frozen_multipliers=frozen,
+            admissibility=admissibility(self.params, ev.monitors, period),
+            human=human_measures(self.params, ev.monitors, period, speed),
+            monitors=dict(ev.monitors), frozen_reading=self.own_reading,
+            section={"name": sec.name, "options": dict(sec.options)},
+        )  # fmt: skip
+
+    @staticmethod
+    def newton(prob: GaitProblem, x: np.ndarray, p: float, how: str) -> np.ndarray:
+        """The gait's unknowns by Newton at fixed ``p`` from ``x`` (``x`` itself if its
+        residual is already within :data:`TOL`: the end of a homotopy or a start orbit)."""
+        r = prob.evaluate(x, p, jacobian=False, stability=False)
+        if r.ok and float(np.max(np.abs(r.residual / prob.scales))) <= TOL:
+            return x
         u0 = np.append(x / prob.scales, p / prob.param_scale)
         e_p = np.zeros(u0.size)
         e_p[-1] = 1.0
@@ -334,25 +481,7 @@ class _Context:
             if status is PointStatus.FAILED and c.diverged:
                 status = PointStatus.NO_GAIT
             raise _Fail(status, f"Newton at the parameters ({how}): {f.message}")
-        ev = prob.evaluate(c.x, p, jacobian=False, stability=True)
-        if not ev.ok:
-            raise _Fail(_KIND.get(ev.failure.kind, PointStatus.FAILED),
-                        f"the gait could not be evaluated: {ev.failure.message}")  # fmt: skip
-        frozen = self.frozen(prob, c.x, p, ev)
-        period = float(ev.outputs["period_s"])
-        speed = float(ev.outputs["speed_mps"])
-        sec = prob.section
-        return AtlasPoint(
-            settings=self.settings, preset=self.preset, status=PointStatus.OK,
-            message=f"reached {how}", free=self.free, free_value=float(c.x[-1]),
-            speed_mps=speed, period_s=period, x=np.array(c.x, dtype=float),
-            names=tuple(prob.names), multipliers=_eigs(ev.map_jacobian),
-            frozen_multipliers=frozen,
-            admissibility=admissibility(self.params, ev.monitors, period),
-            human=human_measures(self.params, ev.monitors, period, speed),
-            monitors=dict(ev.monitors), frozen_reading=self.own_reading,
-            section={"name": sec.name, "options": dict(sec.options)},
-        )  # fmt: skip
+        return np.asarray(c.x, dtype=float)
 
     @property
     def own_reading(self) -> str:
@@ -402,33 +531,48 @@ def _from_preset(ctx: _Context) -> AtlasPoint:
     except RuntimeError as exc:
         raise _Fail(PointStatus.NO_GAIT, f"no start gait of preset {ctx.preset!r}"
                     f"{' with ' + str(disc) if disc else ''}: {exc}") from None  # fmt: skip
-    x, names, sec = ctx.homotopy(start, cont, section, z0, section.names)
     how = (f"by homotopy from preset {ctx.preset}" if cont
            else f"from preset {ctx.preset}'s gait")  # fmt: skip
     if disc:
         how += f" with {', '.join(f'{k}={_fmt(v)}' for k, v in sorted(disc.items()))}"
-    return ctx.finish(sec, x, names, how)
+    if not cont:  # the start's own gait at the imposed speed (design_gait)
+        x, names, sec = ctx.homotopy(start, {}, section, z0, section.names)
+        return ctx.finish(sec, x, names, how)
+    return ctx.reach(start, cont, section, z0, section.names, how)
 
 
-def _from_seed(ctx: _Context, seed: AtlasPoint) -> AtlasPoint:
+def _from_seed(ctx: _Context, seed: AtlasPoint, *, homotopy: bool = True) -> AtlasPoint:
+    """Newton from ``seed`` at the target; then (``homotopy``) the homotopy from the seed's
+    parameters (raises :class:`_Fail` with both reasons)."""
     from fowalk.maps.section import Section
 
-    sname = seed.section.get("name")
-    sec = (Section.from_model(ctx.model, sname, ctx.params, **seed.section.get("options", {}))
-           if sname else None)  # fmt: skip
+    sname, sec = seed.section.get("name"), None
     try:
-        if sec is None:
+        if not sname:
             raise _Fail(PointStatus.FAILED, "the seed has no section")
+        sec = Section.from_model(ctx.model, sname, ctx.params, **seed.section.get("options", {}))
         return ctx.finish(sec, seed.x, seed.names, "by Newton from the seed")
-    except (_Fail, *_ERRORS):
-        pass
+    except _Fail as f:
+        first = f
+    except _ERRORS as exc:
+        first = _Fail(PointStatus.FAILED, f"{type(exc).__name__}: {exc}")
+    if not homotopy:
+        raise first
     seed_params = dataclasses.replace(seed.params(), **{ctx.free: seed.free_value})
     disc, cont = _split(ctx.params, _diff(ctx.params, seed_params))
     if disc:
-        raise _Fail(PointStatus.NO_GAIT, "Newton from the seed failed and a discrete change "
-                    f"({', '.join(sorted(disc))}) has no homotopy from it")  # fmt: skip
-    x, names, hsec = ctx.homotopy(seed_params, cont, sec, seed.x, seed.names)
-    return ctx.finish(hsec, x, names, "by homotopy from the seed")
+        raise _Fail(first.status, f"{first.message}; a discrete change from the seed "
+                    f"({', '.join(sorted(disc))}) has no homotopy")  # fmt: skip
+    try:
+        return ctx.reach(seed_params, cont, sec, seed.x, seed.names, "by homotopy from the seed")
+    except _Fail as f:
+        raise _Fail(f.status, f"{first.message}; {f.message}") from None
+
+
+#: What :func:`evaluate_point` tries after Newton from a seed fails: ``"preset"`` the
+#: homotopy from the seed's parameters, then from the preset; ``"seed"`` only the one from
+#: the seed; ``"newton"`` nothing.
+FALLBACKS = ("preset", "seed", "newton")
 
 
 def _check(params, preset, free, speed, engine, frozen_readings, model) -> None:
@@ -464,6 +608,7 @@ def evaluate_point(
     speed: float = 1.2,
     engine: str = "fast",
     frozen_readings: tuple[str, ...] = FROZEN_READINGS,
+    fallback: str = "preset",
 ) -> AtlasPoint:
     """The gait of ``params`` at mean speed ``speed``, its multipliers and admissibility.
 
@@ -483,6 +628,11 @@ def evaluate_point(
     engine : {"fast", "reference"}
     frozen_readings : tuple of str
         The ``fp_frozen_reading`` values whose frozen multipliers are computed at the orbit.
+    fallback : {"preset", "seed", "newton"}
+        With a seed, what follows a failed Newton (:data:`FALLBACKS`): a map seeded cell by
+        cell may want the seed's homotopy only (``"seed"``) or none (``"newton"``), the
+        preset's homotopy being the costly path. Without a seed the homotopy from the preset
+        is the only path whatever ``fallback`` is.
 
     Returns
     -------
@@ -492,18 +642,22 @@ def evaluate_point(
     Raises
     ------
     ParameterError
-        An unknown preset, a ``free`` that is not a continuous field, a bad speed, engine or
-        frozen reading.
+        An unknown preset, a ``free`` that is not a continuous field, a bad speed, engine,
+        frozen reading or fallback.
     """
     model = model_of(params)
     _check(params, preset, free, speed, engine, frozen_readings, model)
+    if fallback not in FALLBACKS:
+        raise ParameterError(f"fallback = {fallback!r} is not valid; valid: {', '.join(FALLBACKS)}")
     ctx = _Context(params, preset, free, float(speed), engine, frozen_readings)
     try:
         if seed is not None and seed.ok:
             try:
-                return _from_seed(ctx, seed)
+                return _from_seed(ctx, seed, homotopy=fallback != "newton")
             except (_Fail, *_ERRORS):
-                pass  # from the preset, below (deterministic whatever the seed)
+                if fallback != "preset":
+                    raise
+            # from the preset, below (deterministic whatever the seed)
         return _from_preset(ctx)
     except _Fail as f:
         return _failed(ctx, f.status, f.message)
