@@ -17,9 +17,21 @@ therefore fixed, not left to the workers:
    :func:`fowalk.sweeps.grid.run_grid`, each cell seeded by the last good cell to its left
    (the row's seed-column cell first; with no good cell yet, the homotopy).
 
-A row depends only on its seed-column cell, so serial, loky and dask give identical arrays
-(``tests/test_atlas_maps.py``), and the rows can run in any order. A cell whose gait is not
-found is a status (``no_gait``, ``fell``, ``failed``), never an exception.
+A row whose own seed-column cell has no gait starts from the last seed-column cell below
+it that has one. A row depends only on the seed column, so serial, loky and dask give
+identical arrays (``tests/test_atlas_maps.py``), and the rows can run in any order. A cell
+whose gait is not found is a status (``no_gait``, ``fell``, ``failed``), never an
+exception.
+
+What a cell costs. Newton from a neighbour and the evaluation (the map Jacobian with
+feedback, the frozen Jacobian under each of the three frozen readings, the monitors) run
+about 90 strides of the compiled engine. The homotopies cost tens to hundreds more, so a
+map uses them sparingly (``evaluate_point(fallback=...)``): the homotopy from the preset
+only while no gait has been found at all; after a failed Newton from the cell just before,
+the homotopy from that cell's parameters (``fallback="seed"``: one cell's step, so it is
+short); from a seed further back (the cells in between failed), Newton alone
+(``fallback="newton"``). A no-gait cell therefore means: not reached from the last gait
+found in the map's order, the neighbour's homotopy included where there was one.
 
 The file. A map file is a grid file (:mod:`fowalk.sweeps.gridfile`: NetCDF-4 rewritten only
 whole and atomically, every finished row journaled at once, so a killed run loses no row
@@ -296,27 +308,10 @@ class _Task:
         just before in the map's order), the homotopy from the seed's parameters; never
         the homotopy from the preset (module docstring: what a cell costs).
         """
-        from fowalk.atlas import point as _pt
-
-        params = self.params(ix, iy)
-        if seed is None:
-            return evaluate_point(params, preset=self.preset, free=self.free,
-                                  speed=self.speed, engine=self.engine,
-                                  frozen_readings=self.readings)  # fmt: skip
-        ctx = _pt._Context(params, self.preset, self.free, self.speed, self.engine,
-                           self.readings)  # fmt: skip
-        try:
-            if adjacent:
-                return _pt._from_seed(ctx, seed)
-            from fowalk.maps.section import Section
-
-            sec = Section.from_model(ctx.model, seed.section["name"], params,
-                                     **seed.section.get("options", {}))  # fmt: skip
-            return ctx.finish(sec, seed.x, seed.names, "by Newton from the last gait found")
-        except _pt._Fail as f:
-            return _pt._failed(ctx, f.status, f.message)
-        except _pt._ERRORS as exc:
-            return _pt._failed(ctx, _pt.PointStatus.FAILED, f"{type(exc).__name__}: {exc}")
+        return evaluate_point(self.params(ix, iy), preset=self.preset, seed=seed,
+                              free=self.free, speed=self.speed, engine=self.engine,
+                              frozen_readings=self.readings,
+                              fallback="seed" if adjacent else "newton")  # fmt: skip
 
 
 FROZEN = "frozen_max_modulus"
