@@ -135,3 +135,11 @@ def test_draw_atlas_map_draws_into_the_given_axes(serial_map, tmp_path):
     assert matplotlib.get_backend() == backend
     with pytest.raises(ValueError, match="reading = 'heel'"):
         draw_atlas_map(ds, ax=ax, reading="heel")
+
+
+def test_bench_atlas_bad_cell_count_exits_2(capsys):
+    from fowalk.cli import main
+
+    assert main(["bench", "--atlas", "--n", "1"]) == 2
+    assert "--n = 1 is out of range; valid range [2, 512]" in capsys.readouterr().err
+    assert main(["bench", "--atlas", "--preset", "case1"]) == 2
