@@ -100,11 +100,17 @@ def test_map_axes_are_validated():
         map_axes((("ankle_reading", 0.0, 1.0), ("ka_ss_Nmprad", 300.0, 500.0)), p)
     with pytest.raises(ParameterError, match="out of range|not valid"):
         map_axes((("foot_length_m", 0.2, 3.0), ("ka_ss_Nmprad", 300.0, 500.0)), p)
-    # every named map sweeps two continuous fields of the walker
+    # every named map sweeps two continuous fields of the walker over their a-priori
+    # ranges: OPEN_PARAMETERS, [0, 1] for a blend (map_axes checks them against the fields)
+    from fowalk.model.walker import OPEN_PARAMETERS
+
+    bounds = {op.field: (op.lo, op.hi) for op in OPEN_PARAMETERS}
     fields = {f.name: f for f in dataclasses.fields(p)}
-    for m in MAPS.values():
-        for f in (m.x, m.y):
+    for name in MAPS:
+        m = map_axes(name, p)
+        for f, r in ((m.x, m.x_range), (m.y, m.y_range)):
             assert "valid" in fields[f].metadata and "choices" not in fields[f].metadata
+            assert r == ((0.0, 1.0) if f.endswith("_blend") else bounds[f])
 
 
 def test_bad_arguments_are_named_errors():

@@ -163,8 +163,7 @@ class MapAxes:
         return dataclasses.replace(self, **rng)
 
 
-#: The named maps (ranges from ``OPEN_PARAMETERS``, [0, 1] for the blends).
-MAPS: dict[str, MapAxes] = {
+_NAMED: dict[str, MapAxes] = {
     "pushoff": MapAxes("pushoff_angle_deg", "pushoff_duration_frac",
                        why="how far and how fast the foot is driven at push-off"),
     "foot": MapAxes("foot_length_m", "ka_ss_Nmprad",
@@ -175,6 +174,17 @@ MAPS: dict[str, MapAxes] = {
     "timing": MapAxes("stiffness_timing_blend", "pushoff_angle_deg",
                       why="clock-timed or contact-timed stiffness against the push-off angle"),
 }  # fmt: skip
+
+
+def _resolved(axes: MapAxes) -> MapAxes:
+    try:
+        return axes.resolved()
+    except ParameterError:  # a field without an a-priori range: map_axes says so
+        return axes
+
+
+#: The named maps: fields and default ranges (``OPEN_PARAMETERS``, [0, 1] for the blends).
+MAPS: dict[str, MapAxes] = {k: _resolved(v) for k, v in _NAMED.items()}
 
 
 def map_axes(name_or_axes: str | MapAxes | Sequence, params=None) -> MapAxes:
