@@ -15,6 +15,7 @@ from fowalk.atlas.maps import (
     run_map,
 )
 from fowalk.model.params import ParameterError
+from fowalk.sweeps.gridfile import journal_dir
 
 # A small map around case 2's own push-off (30 deg over 0.2 T) where the 1.2 m/s gait
 # exists in every cell (the map of docs/performance.md shows it up to 34 deg at 0.2 T).
@@ -149,3 +150,33 @@ def test_bench_atlas_bad_cell_count_exits_2(capsys):
     assert main(["bench", "--atlas", "--n", "1"]) == 2
     assert "--n = 1 is out of range; valid range [2, 512]" in capsys.readouterr().err
     assert main(["bench", "--atlas", "--preset", "case1"]) == 2
+
+
+@pytest.mark.slow
+def test_a_killed_run_loses_no_finished_row(serial_map, tmp_path, monkeypatch):
+    """A run killed before its final write leaves its rows in the journal only: a reader
+    sees them, and the resumed map is the uninterrupted one."""
+    import fowalk.atlas.maps as maps
+
+    ds, full = serial_map
+    out = tmp_path / "killed.nc"
+    real, calls = maps.write_dataset, []
+
+    def write_then_die(path, data):
+        calls.append(path)
+        if len(calls) > 1:  # the final merge of the journal into the file: killed here
+            raise KeyboardInterrupt
+        real(path, data)
+
+    monkeypatch.setattr(maps, "write_dataset", write_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        run_map("case2", AXES, n=N, out=out, backend="serial", max_rows=2)
+    monkeypatch.undo()
+    assert journal_dir(out).is_dir()
+    seen = read_map(out)
+    assert seen["done"].values.sum() == 2 * N[0]  # both rows, from the journal
+    _same(seen.isel({AXES[1][0]: slice(0, 2)}), ds.isel({AXES[1][0]: slice(0, 2)}))
+    resumed = run_map("case2", AXES, n=N, out=out, backend="serial")
+    assert resumed.attrs["computed_rows"] == 1
+    assert not journal_dir(out).exists()
+    _same(read_map(full), read_map(out))
