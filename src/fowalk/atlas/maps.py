@@ -28,8 +28,9 @@ feedback, the frozen Jacobian under each of the three frozen readings, the monit
 about 90 strides of the compiled engine. The homotopies cost tens to hundreds more, so a
 map uses them sparingly (``evaluate_point(fallback=...)``): the homotopy from the preset
 only while no gait has been found at all; after a failed Newton from the cell just before,
-the homotopy from that cell's parameters (``fallback="seed"``: one cell's step, so it is
-short); from a seed further back (the cells in between failed), Newton alone
+the homotopy from that cell's parameters (``fallback="seed"``: one cell's step, short on a
+fine map; on a coarse one it spans a long path, so a coarse map is not proportionally
+cheaper); from a seed further back (the cells in between failed), Newton alone
 (``fallback="newton"``). A no-gait cell therefore means: not reached from the last gait
 found in the map's order, the neighbour's homotopy included where there was one.
 
