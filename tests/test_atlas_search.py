@@ -74,7 +74,8 @@ def _bowl(objective, v):
 def test_search_wiring_on_a_known_minimum(monkeypatch):
     monkeypatch.setattr(S._Objective, "point", _bowl)
     box = {"foot_length_m": (0.15, 1.0), "retraction_m": (0.0, 0.9)}
-    r = S.search("case2", bounds=box, popsize=8, maxiter=30, seed=3, backend="serial")
+    r = S.search("case2", bounds=box, popsize=8, maxiter=30, max_evaluations=None, seed=3,
+                 backend="serial")  # fmt: skip
     pop = max(5, 8 * 2)
     assert r.n_evaluations == pop * 31 == r.budget["max_evaluations"] == len(r.points)
     assert r.vectors.shape == (r.n_evaluations, 2) and r.scores.shape == (r.n_evaluations,)
@@ -96,6 +97,16 @@ def test_search_wiring_on_a_known_minimum(monkeypatch):
     assert d["admissible"]["com"]["n_stable"] == r.n_admissible  # every value < 1 here
 
 
+def test_max_evaluations_caps_the_search(monkeypatch):
+    # the cap cuts even the initial population short (scipy's maxfun): 7 of 16 members
+    monkeypatch.setattr(S._Objective, "point", _bowl)
+    box = {"foot_length_m": (0.15, 1.0), "retraction_m": (0.0, 0.9)}
+    r = S.search("case2", bounds=box, popsize=8, maxiter=30, max_evaluations=7,
+                 backend="serial")  # fmt: skip
+    assert r.n_evaluations == 7 == r.budget["max_evaluations"] == len(r.scores)
+    assert r.best is None or r.best_score == r.scores[r.scores <= S.INADMISSIBLE].min()
+
+
 def test_bad_input_is_a_named_error():
     with pytest.raises(ParameterError, match="mass_kgx"):
         S.search("case2", bounds={"mass_kgx": (1.0, 2.0)}, backend="serial")
@@ -107,6 +118,8 @@ def test_bad_input_is_a_named_error():
         S.search("case2", bounds={"foot_length_m": (0.2, 2.0)}, backend="serial")
     with pytest.raises(ParameterError, match="popsize"):
         S.search("case2", popsize=0, backend="serial")
+    with pytest.raises(ParameterError, match="max_evaluations"):
+        S.search("case2", max_evaluations=0, backend="serial")
     with pytest.raises(ParameterError, match="backend"):
         S.search("case2", backend="threads")
     with pytest.raises(ParameterError, match="frozen_reading"):
@@ -118,7 +131,7 @@ def test_bad_input_is_a_named_error():
 # --------------------------------------------------------------- case 2, small budget
 #: Two open parameters near case 2's values, population 5, one generation: 10 gaits.
 _BOX = {"foot_length_m": (0.22, 0.28), "pushoff_angle_deg": (25.0, 35.0)}
-_SMALL = {"bounds": _BOX, "popsize": 2, "maxiter": 1, "seed": 11}
+_SMALL = {"bounds": _BOX, "popsize": 2, "maxiter": 1, "max_evaluations": None, "seed": 11}
 
 
 def _same(a: S.SearchResult, b: S.SearchResult) -> None:

@@ -87,9 +87,9 @@ QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
 
 #: A budget that runs in well under a minute on 2 cores (a smoke test of the search, not a
 #: search): one member per parameter, the initial population and one generation.
-QUICK_BUDGET = {"popsize": 1, "maxiter": 1}
+QUICK_BUDGET = {"popsize": 1, "maxiter": 0, "max_evaluations": 4}
 #: The budget of a full search of one combination (docs: its cost on 2 cores).
-FULL_BUDGET = {"popsize": 10, "maxiter": 40}
+FULL_BUDGET = {"popsize": 10, "maxiter": 40, "max_evaluations": None}
 
 
 class SearchStatus(enum.Enum):
@@ -208,11 +208,11 @@ class _Cells:
 
     def __call__(self, cells: np.ndarray) -> dict[str, np.ndarray]:
         out = np.empty(len(cells), dtype=object)
-        seconds = np.empty(len(cells))
+        seconds = np.empty((len(cells), 2))
         for i, c in enumerate(cells):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             out[i] = self.objective.point(self.vectors[int(c)])
-            seconds[i] = time.perf_counter() - t0
+            seconds[i] = time.perf_counter() - t0, time.process_time() - c0
         return {"point": out, "seconds": seconds}
 
 
@@ -220,8 +220,8 @@ class _Recorder:
     """The ``workers`` map-like of differential evolution: evaluates a generation through
     :func:`~fowalk.sweeps.grid.execute` and keeps every point in evaluation order."""
 
-    def __init__(self, objective: _Objective, *, backend, scheduler, n_jobs, bar) -> None:
-        self.objective, self.bar = objective, bar
+    def __init__(self, objective: _Objective, *, backend, scheduler, n_jobs, bar, cap) -> None:
+        self.objective, self.bar, self.cap = objective, bar, cap
         self.backend, self.scheduler, self.n_jobs = backend, scheduler, n_jobs
         self.vectors: list[np.ndarray] = []
         self.points: list[AtlasPoint] = []
@@ -231,11 +231,14 @@ class _Recorder:
 
     def __call__(self, func, iterable: Iterable) -> list[float]:
         vectors = np.array([np.asarray(v, dtype=float) for v in iterable])
+        n_all = len(vectors)
+        # past the cap the members are not evaluated: they score inf (never accepted)
+        vectors = vectors[: max(0, self.cap - len(self.points))]
         if vectors.size == 0:
-            return []
+            return [math.inf] * n_all
         cells = [np.array([i]) for i in range(len(vectors))]  # one evaluation per task
         got: list[AtlasPoint | None] = [None] * len(vectors)
-        seconds = np.full(len(vectors), math.nan)
+        seconds = np.full((len(vectors), 2), math.nan)
         jobs = execute(_Cells(self.objective, vectors), cells, backend=self.backend,
                        scheduler=self.scheduler, n_jobs=self.n_jobs)  # fmt: skip
         for block, res in jobs:
@@ -248,7 +251,13 @@ class _Recorder:
         self.scores.extend(scores)
         self.seconds.extend(seconds)
         self.generations += 1
-        return scores
+        _log.info("search generation %d: %d evaluated, best score so far %.6g",
+                  self.generations - 1, len(self.points), min(self.scores))  # fmt: skip
+        return scores + [math.inf] * (n_all - len(scores))
+
+    def stop(self, intermediate_result) -> bool:
+        """Differential evolution's callback: stop once the cap is reached."""
+        return len(self.points) >= self.cap
 
 
 # --------------------------------------------------------------------------- result
@@ -332,9 +341,9 @@ class SearchResult:
         Every evaluated point, in evaluation order.
     elapsed_s : float
         Wall-clock time of the search (s).
-    seconds : ndarray, shape (n_evaluations,)
-        Wall-clock time of each evaluation in its worker (s). These two timings are the
-        only fields a rerun changes.
+    seconds : ndarray, shape (n_evaluations, 2)
+        Wall-clock and CPU time of each evaluation in its worker (s). These timings are
+        the only fields a rerun changes.
     """
 
     preset: str
@@ -355,7 +364,7 @@ class SearchResult:
     scores: np.ndarray = field(repr=False)
     points: tuple[AtlasPoint, ...] = field(repr=False)
     elapsed_s: float = math.nan
-    seconds: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    seconds: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
 
     @property
     def found(self) -> bool:
@@ -375,7 +384,7 @@ class SearchResult:
                 "frozen_max_modulus": {r: _modulus(lam)
                                        for r, lam in p.frozen_multipliers.items()},
                 "message": p.message if p.status is not PointStatus.OK else "",
-                "seconds": float(t),
+                "seconds": float(t[0]), "cpu_seconds": float(t[1]),
             })  # fmt: skip
         return rows
 
@@ -398,6 +407,11 @@ class SearchResult:
 
 
 # --------------------------------------------------------------------------- search
+#: Failures of the search's machinery that become a FAILED status: a worker that died or a
+#: broken pool (RuntimeError subclasses), the system (OSError, MemoryError), numerics.
+_OUTCOMES = (RuntimeError, OSError, MemoryError, ValueError, ArithmeticError)
+
+
 def _bounds(base, bounds) -> tuple[tuple[str, ...], tuple[tuple[float, float], ...]]:
     """``bounds`` (OpenParameter-like items, a ``{field: (lo, hi)}`` mapping, or None for the
     model's ``OPEN_PARAMETERS``) as validated fields and ranges."""
@@ -434,8 +448,11 @@ def _bounds(base, bounds) -> tuple[tuple[str, ...], tuple[tuple[float, float], .
     return tuple(names), tuple(ranges)
 
 
-def _check_budget(popsize, maxiter, seed, backend) -> None:
-    for name, v, least in (("popsize", popsize, 1), ("maxiter", maxiter, 0)):
+def _check_budget(popsize, maxiter, max_evaluations, seed, backend) -> None:
+    checks = [("popsize", popsize, 1), ("maxiter", maxiter, 0)]
+    if max_evaluations is not None:
+        checks.append(("max_evaluations", max_evaluations, 1))
+    for name, v, least in checks:
         if not (isinstance(v, int | np.integer) and not isinstance(v, bool) and v >= least):
             raise ParameterError(f"{name} = {v!r} is not valid; an integer >= {least}")
     if not (isinstance(seed, int | np.integer) and not isinstance(seed, bool) and seed >= 0):
@@ -482,6 +499,7 @@ def search(
     seed: int = 0,
     popsize: int = QUICK_BUDGET["popsize"],
     maxiter: int = QUICK_BUDGET["maxiter"],
+    max_evaluations: int | None = QUICK_BUDGET["max_evaluations"],
     backend: str = "loky",
     scheduler: str | None = None,
     n_jobs: int | None = None,
@@ -519,6 +537,11 @@ def search(
     maxiter : int
         Generations after the initial population; at most ``population * (maxiter + 1)``
         evaluations.
+    max_evaluations : int, optional
+        A cap on the evaluations: the first ``max_evaluations`` candidates in the
+        optimiser's order are evaluated (the rest of their generation, even of the initial
+        population, scores inf and is never accepted) and the search stops there. None: no
+        cap.
     backend : {"serial", "loky", "dask"}
         Where the candidates of a generation are evaluated
         (:func:`fowalk.sweeps.grid.execute`).
@@ -555,25 +578,29 @@ def search(
     base0 = get_preset(preset)
     base = dataclasses.replace(base0, **combination)  # validates the combination
     fields, ranges = _bounds(base, bounds)
-    _check_budget(popsize, maxiter, seed, backend)
+    _check_budget(popsize, maxiter, max_evaluations, seed, backend)
     frozen_readings = tuple(frozen_readings)
     reading = _reading(base, combination, frozen_reading, frozen_readings)
     objective = _Objective(preset, tuple(sorted(combination.items())), fields, reading, free,
                            float(speed), engine, frozen_readings)  # fmt: skip
     _check_options(base, free, speed, engine, frozen_readings)
     population = max(5, int(popsize) * len(fields))
+    n_max = population * (int(maxiter) + 1)
+    if max_evaluations is not None:
+        n_max = min(n_max, int(max_evaluations))
     budget = {
         "popsize": int(popsize),
         "maxiter": int(maxiter),
         "seed": int(seed),
         "population": population,
-        "max_evaluations": population * (int(maxiter) + 1),
+        "max_evaluations": n_max,
     }
     cluster = None
     t0 = time.perf_counter()
     with progress(total=budget["max_evaluations"], desc=f"search {preset}", unit="gait",
                   enabled=progress_bar) as bar:  # fmt: skip
-        rec = _Recorder(objective, backend=backend, scheduler=scheduler, n_jobs=n_jobs, bar=bar)
+        rec = _Recorder(objective, backend=backend, scheduler=scheduler, n_jobs=n_jobs, bar=bar,
+                        cap=n_max)  # fmt: skip
         try:
             if backend == "dask" and scheduler is None:
                 from distributed import LocalCluster
@@ -583,10 +610,11 @@ def search(
                 rec.scheduler = cluster.scheduler_address
             res = differential_evolution(objective, ranges, maxiter=int(maxiter),
                                          popsize=int(popsize), tol=0.0, atol=0.0,
+                                         callback=rec.stop,
                                          rng=int(seed), polish=False, updating="deferred",
                                          workers=rec, init="latinhypercube")  # fmt: skip
             failure, optimizer = None, str(res.message)
-        except Exception as exc:  # noqa: BLE001 - a worker or solver failure is an outcome
+        except _OUTCOMES as exc:  # a worker or solver failure is an outcome
             failure, optimizer = f"{type(exc).__name__}: {exc}", "did not finish"
         finally:
             if cluster is not None:
@@ -628,7 +656,7 @@ def _result(preset, combination, fields, ranges, reading, rec: _Recorder, budget
         distribution=distribution(points, tuple(rec.objective.frozen_readings)),
         budget=budget, vectors=np.asarray(rec.vectors, dtype=float).reshape(n, len(fields)),
         scores=scores, points=points, elapsed_s=float(elapsed),
-        seconds=np.asarray(rec.seconds, dtype=float),
+        seconds=np.asarray(rec.seconds, dtype=float).reshape(n, 2),
     )  # fmt: skip
 
 
