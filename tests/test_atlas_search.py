@@ -170,3 +170,29 @@ def test_case2_search_serial_equals_loky(serial_search):
 @pytest.mark.slow
 def test_case2_search_seeded_rerun_is_identical(serial_search):
     _same(serial_search, S.search("case2", backend="serial", **_SMALL))
+
+
+def test_search_all_runs_every_orbit_changing_combination(monkeypatch):
+    from fowalk.model.walker_readings import READINGS, combinations
+
+    seen = []
+    monkeypatch.setattr(S, "search", lambda preset, **kw: seen.append(kw) or kw)
+    out = S.search_all("case2", popsize=3)
+    combos = combinations(READINGS, orbit_changing_only=True)
+    assert [kw["combination"] for kw in seen] == combos and len(out) == len(combos)
+    # the frozen-placement readings are not combined: none of them is set, and every gait
+    # is scored by its most stable one
+    assert all("fp_frozen_reading" not in c for c in combos)
+    assert all(kw["frozen_reading"] == S.ANY_READING and kw["popsize"] == 3 for kw in seen)
+
+
+def test_search_all_results_carry_their_combination(monkeypatch):
+    monkeypatch.setattr(S._Objective, "point", _bowl)
+    box = {"foot_length_m": (0.15, 1.0), "retraction_m": (0.0, 0.9)}
+    combos = [{}, {"toe_unilateral_blend": 1.0}]
+    out = S.search_all("case2", combinations=combos, bounds=box, popsize=3, maxiter=2,
+                       max_evaluations=None, backend="serial")  # fmt: skip
+    assert [r.combination for r in out] == combos
+    assert all(r.reading == S.ANY_READING and r.n_evaluations == 18 for r in out)
+    # the same seed and objective: the combination is the only difference
+    assert np.array_equal(out[0].vectors, out[1].vectors)
