@@ -15,9 +15,10 @@ it does not apply: a point foot has no heel-off) and a message. The names are fi
 ``heel_off``              ``flat_*_s / T`` in :data:`BANDS` (both legs; ankle model)
 ``toe_off``               ``(flat_*_s + pushoff_*_s) / T`` in :data:`BANDS` (point foot:
                           ``stance_*_s / T``)
-``pushoff_angle``         the prescribed foot angle at toe-off,
-                          ``theta_po * smoothstep5(pushoff_s / T_po)``, >=
-                          ``theta_po - PUSHOFF_ANGLE_TOL_DEG`` (ankle model)
+``pushoff_angle``         the prescribed foot angle at toe-off (the model's
+                          ``foot_angle``: ``theta_po * smoothstep5(pushoff_s / T_po)``
+                          with the default shape) >= ``theta_po - PUSHOFF_ANGLE_TOL_DEG``
+                          (ankle model)
 ========================  ==========================================================
 
 Heel-off and toe-off are in % of the stride from the leg's own touchdown: a contact
@@ -27,7 +28,7 @@ the toe-off instant. The bands are the gait-cycle definition of the paper's walk
 (push-off starts at about 50 % and swing at 60-70 % of the cycle, Sec. III-A), fixed
 before any atlas was computed and not tuned to its outcome.
 
-Every criterion also has a :attr:`Criterion.violation`, the distance beyond its limit in
+Every criterion also has a ``Criterion.violation``, the distance beyond its limit in
 a unit fixed a priori (:data:`VIOLATION_SCALES`), 0 where it holds or does not apply: a
 measure of how far an inadmissible gait is from admissible.
 """
@@ -61,7 +62,7 @@ PUSHOFF_ANGLE_TOL_DEG = 1.0
 CRITERIA = ("no_pulling_contact", "clearance", "no_flight", "double_support", "heel_off",
             "toe_off", "pushoff_angle")  # fmt: skip
 
-#: Unit of each criterion's :attr:`Criterion.violation`, fixed a priori: 0.1 BW of force,
+#: Unit of each criterion's ``Criterion.violation``, fixed a priori: 0.1 BW of force,
 #: 1 cm of clearance, 1 % of the stride for the support times, the band's width for the
 #: timing bands, the tolerance for the push-off angle.
 VIOLATION_SCALES: dict[str, str] = {
@@ -97,7 +98,7 @@ class Criterion:
     lo, hi : float
         The admissible interval of ``value`` (``-inf`` / ``inf`` for one-sided conditions).
     scale : float
-        The unit of :attr:`violation` (:data:`VIOLATION_SCALES`), in the unit of ``value``.
+        The unit of ``violation`` (:data:`VIOLATION_SCALES`), in the unit of ``value``.
     """
 
     name: str
@@ -149,7 +150,7 @@ class Admissibility:
 
     @property
     def violation(self) -> float:
-        """Sum of the criteria's :attr:`Criterion.violation` (0 for an admissible gait)."""
+        """Sum of the criteria's ``Criterion.violation`` (0 for an admissible gait)."""
         return float(sum(c.violation for c in self.criteria))
 
     def __getitem__(self, name: str) -> Criterion:
@@ -214,21 +215,21 @@ def _na(name: str, limit: str, why: str) -> Criterion:
     return Criterion(name, math.nan, limit, None, why)
 
 
-def _shape(params):
-    """The push-off foot-angle shape ``u -> s(u)`` on [0, 1] (the quintic smoothstep)."""
-    from fowalk.model.equations import smoothstep5
-
-    return lambda u: float(smoothstep5(u)[0])
-
-
 def _pushoff_angles(params, monitors) -> dict[str, float]:
-    """Prescribed foot angle (deg) at toe-off per leg: ``theta_po s(pushoff_s / T_po)``."""
-    t_po = float(params.pushoff_duration_frac) * float(params.stride_time_s)
-    shape = _shape(params)
+    """Prescribed foot angle (deg) at toe-off per leg, ``pushoff_s`` after heel-off.
+
+    The model's own feedforward angle (:func:`fowalk.model.equations.foot_angle`, on the
+    plain-Python backend), so that the criterion follows the push-off shape the parameters
+    select: with today's shape ``theta_po * smoothstep5(pushoff_s / T_po)``.
+    """
+    from fowalk.model.backend import build
+
+    angle = build("python").foot_angle
+    pv = params.vector()
     out = {}
     for s in _LEGS:
         d = _get(monitors, f"pushoff_{s}_s")
-        out[s] = float(params.pushoff_angle_deg) * shape(d / t_po) if math.isfinite(d) else math.nan
+        out[s] = math.degrees(float(angle(d, pv)[0])) if math.isfinite(d) else math.nan
     return out
 
 
