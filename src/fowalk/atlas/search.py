@@ -473,9 +473,11 @@ def _check_options(base, free, speed, engine, frozen_readings) -> None:
     if engine not in ENGINES:
         raise ParameterError(f"engine = {engine!r} is not valid; valid: {', '.join(ENGINES)}")
     g = {g.name: g for g in dataclasses.fields(base)}.get("fp_frozen_reading")
-    valid = () if g is None else tuple(g.metadata["choices"])
+    if g is None:
+        return  # a model without readings: its one frozen map, "frozen"
+    valid = tuple(g.metadata["choices"])
     bad = [r for r in frozen_readings if r not in valid]
-    if bad or (valid and not frozen_readings):
+    if bad or not frozen_readings:
         raise ParameterError(f"frozen_readings = {frozen_readings!r} is not valid; valid: a "
                              f"non-empty subset of {', '.join(valid) or 'none'}")  # fmt: skip
 
@@ -484,7 +486,9 @@ def _reading(base, combination: Mapping, frozen_reading: str | None,
              frozen_readings: tuple[str, ...]) -> str:  # fmt: skip
     r = frozen_reading
     if r is None:
-        r = combination.get("fp_frozen_reading", getattr(base, "fp_frozen_reading", None))
+        r = combination.get("fp_frozen_reading", getattr(base, "fp_frozen_reading", "frozen"))
+    if not hasattr(base, "fp_frozen_reading"):
+        frozen_readings = ("frozen",)  # the one frozen map of a model without readings
     valid = (*frozen_readings, ANY_READING)
     if r not in valid:
         raise ParameterError(f"frozen_reading = {r!r} is not valid; valid: {', '.join(valid)}")
@@ -626,6 +630,17 @@ def search(
     return _result(preset, combination, fields, ranges, reading, rec, budget, failure, elapsed)
 
 
+def _readings_of(objective: _Objective, points) -> tuple[str, ...]:
+    """The frozen readings asked for, then any other the points carry (a model without
+    readings: ``"frozen"``)."""
+    keys = dict.fromkeys(objective.frozen_readings)
+    for p in points:
+        keys.update(dict.fromkeys(p.frozen_multipliers))
+    if not hasattr(get_preset(objective.preset), "fp_frozen_reading"):
+        keys = dict.fromkeys(k for k in keys if k not in FROZEN_READINGS) or {"frozen": None}
+    return tuple(keys)
+
+
 def _result(preset, combination, fields, ranges, reading, rec: _Recorder, budget, failure,
             elapsed) -> SearchResult:  # fmt: skip
     points = tuple(rec.points)
@@ -653,7 +668,7 @@ def _result(preset, combination, fields, ranges, reading, rec: _Recorder, budget
         reading=reading, status=status, message=message, best=best,
         best_score=math.nan if best_i is None else float(scores[best_i]), n_evaluations=n,
         n_gaits=gaits, n_admissible=len(adm),
-        distribution=distribution(points, tuple(rec.objective.frozen_readings)),
+        distribution=distribution(points, _readings_of(rec.objective, points)),
         budget=budget, vectors=np.asarray(rec.vectors, dtype=float).reshape(n, len(fields)),
         scores=scores, points=points, elapsed_s=float(elapsed),
         seconds=np.asarray(rec.seconds, dtype=float).reshape(n, 2),
