@@ -78,6 +78,7 @@ def test_search_wiring_on_a_known_minimum(monkeypatch):
                  backend="serial")  # fmt: skip
     pop = max(5, 8 * 2)
     assert r.n_evaluations == pop * 31 == r.budget["max_evaluations"] == len(r.points)
+    assert r.budget["generations"] == 30 and "callback" not in r.budget["optimizer"]
     assert r.vectors.shape == (r.n_evaluations, 2) and r.scores.shape == (r.n_evaluations,)
     # every vector inside the box
     assert np.all(r.vectors >= [0.15, 0.0]) and np.all(r.vectors <= [1.0, 0.9])
@@ -104,6 +105,7 @@ def test_max_evaluations_caps_the_search(monkeypatch):
     r = S.search("case2", bounds=box, popsize=8, maxiter=30, max_evaluations=7,
                  backend="serial")  # fmt: skip
     assert r.n_evaluations == 7 == r.budget["max_evaluations"] == len(r.scores)
+    assert r.budget["generations"] == 0  # stopped after the (cut) initial population
     assert r.best is None or r.best_score == r.scores[r.scores <= S.INADMISSIBLE].min()
 
 

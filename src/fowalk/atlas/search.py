@@ -85,11 +85,15 @@ ANY_READING = "any"
 #: Quantiles of frozen max|λ| in :func:`distribution`.
 QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
 
-#: A budget that runs in well under a minute on 2 cores (a smoke test of the search, not a
-#: search): one member per parameter, the initial population and one generation.
+#: A budget that runs in well under a minute on 2 free cores: 4 gaits of the initial
+#: population (a smoke test of the search and its backends, not a search). Case 2 over the
+#: 9 open parameters, measured on a shared 2-core machine: 5.7 s CPU per gait on average
+#: (max 11.6 s; a gait not reached costs more than one found, 6.8 s against 2.3 s).
 QUICK_BUDGET = {"popsize": 1, "maxiter": 0, "max_evaluations": 4}
-#: The budget of a full search of one combination (docs: its cost on 2 cores).
-FULL_BUDGET = {"popsize": 10, "maxiter": 40, "max_evaluations": None}
+#: The budget of a full search of one combination: a population of 5 per parameter (45
+#: for 9) over 30 generations, 1395 gaits, about 1395 x 5.7 s / 2 cores = 66 min on 2
+#: free cores (an estimate from the cost per gait, not a convergence study).
+FULL_BUDGET = {"popsize": 5, "maxiter": 30, "max_evaluations": None}
 
 
 class SearchStatus(enum.Enum):
@@ -222,6 +226,7 @@ class _Recorder:
 
     def __init__(self, objective: _Objective, *, backend, scheduler, n_jobs, bar, cap) -> None:
         self.objective, self.bar, self.cap = objective, bar, cap
+        self.capped = False  # True: the cap is below the budget (stop there, not at maxiter)
         self.backend, self.scheduler, self.n_jobs = backend, scheduler, n_jobs
         self.vectors: list[np.ndarray] = []
         self.points: list[AtlasPoint] = []
@@ -257,7 +262,7 @@ class _Recorder:
 
     def stop(self, intermediate_result) -> bool:
         """Differential evolution's callback: stop once the cap is reached."""
-        return len(self.points) >= self.cap
+        return len(self.points) >= self.cap > 0 and self.capped
 
 
 # --------------------------------------------------------------------------- result
@@ -605,6 +610,7 @@ def search(
                   enabled=progress_bar) as bar:  # fmt: skip
         rec = _Recorder(objective, backend=backend, scheduler=scheduler, n_jobs=n_jobs, bar=bar,
                         cap=n_max)  # fmt: skip
+        rec.capped = n_max < population * (int(maxiter) + 1)
         try:
             if backend == "dask" and scheduler is None:
                 from distributed import LocalCluster
