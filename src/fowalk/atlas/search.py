@@ -63,6 +63,7 @@ __all__ = [
     "SearchResult",
     "SearchStatus",
     "distribution",
+    "frozen_value",
     "score",
     "search",
     "search_all",
