@@ -7,6 +7,9 @@
 2. the switch-off experiment (paper Fig. 11) for Case 2 and the point-foot model;
 3. basins of attraction with frozen foot placement for Case 2 and the point-foot model;
 4. the human comparison of Cases 1-3 and the point-foot model (paper Figs. 9-10);
+5. the claim atlas (:func:`fowalk.atlas.run.run_atlas`): over the readings the paper
+   leaves open, is there an admissible 1.2 m/s gait of the ankle model that is stable with
+   foot placement frozen and passes the switch-off check? (a coarser atlas in ``quick``);
 
 and writes PNG figures, ``summary.json`` and ``summary.md`` into the output folder. The
 numbers come from the same functions the tests check; nothing here computes physics of its
@@ -26,7 +29,13 @@ from fowalk.util import atomic_write_bytes, dumps, get_logger, progress
 
 _LOG = get_logger(__name__)
 
-__all__ = ["SETTINGS", "run_report"]
+__all__ = [
+    "SETTINGS",
+    "atlas_figures",
+    "format_atlas_section",
+    "report_atlas_settings",
+    "run_report",
+]
 
 CLAIM_PRESETS = ("case1", "case2", "case3", "point-foot")
 SWITCH_PRESETS = ("case2", "point-foot")
@@ -303,7 +312,7 @@ def run_report(
     from tqdm.contrib.logging import logging_redirect_tqdm
 
     # log lines printed above the bar, not through it
-    with progress(total=4, desc="report", unit="stage", enabled=progress_bar) as bar, \
+    with progress(total=5, desc="report", unit="stage", enabled=progress_bar) as bar, \
             logging_redirect_tqdm(loggers=[get_logger()]):  # fmt: skip
         t = time.perf_counter()
         rows, spectra, extra = _orbits(engine, log)
@@ -317,7 +326,10 @@ def run_report(
         stage["basins_s"], t = time.perf_counter() - t, time.perf_counter()
         bar.update()
         human = _human(s, out, engine, log)
-        stage["human_s"] = time.perf_counter() - t
+        stage["human_s"], t = time.perf_counter() - t, time.perf_counter()
+        bar.update()
+        atlas = _atlas(quick, out, engine, log)
+        stage["atlas_s"] = time.perf_counter() - t
         bar.update()
     table = _claim_table(rows, basins, switch)
     summary = {
@@ -331,6 +343,7 @@ def run_report(
         "switch_off": switch,
         "basins": basins,
         "human": human,
+        "atlas": atlas,
         "figures": sorted(p.name for p in out.glob("*.png")),
         "elapsed_s": time.perf_counter() - tic,
         "stage_seconds": stage,
@@ -362,6 +375,8 @@ def _markdown(summary: dict) -> str:
         f"m/s, moduli {', '.join(f'{m:.4f}' for m in b.get('moduli', []))} (one multiplier is "
         f"1: energy is free on this section), stable on the others: {_fmt(b.get('stable'), '')}.",
         "",
+        format_atlas_section(summary["atlas"], summary["mode"]),
+        "",
         "## Figures",
         "",
         *[f"- `{f}`" for f in summary["figures"]],
@@ -383,3 +398,274 @@ def _cell(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:.1f}"
     return "—" if v is None else str(v)
+
+
+# --- the claim atlas ----------------------------------------------------------------------
+def report_atlas_settings(quick: bool):
+    """The atlas the report runs (:class:`fowalk.atlas.run.AtlasSettings`).
+
+    Chosen so that the whole report stays within 10 min on 2 cores (``quick``: 2 min); the
+    choice and the measured times are in docs/atlas.md. ``fowalk atlas`` without
+    ``--quick`` runs the complete atlas.
+    """
+    import dataclasses
+
+    from fowalk.atlas.run import AtlasSettings
+
+    if quick:
+        return dataclasses.replace(AtlasSettings.quick(), name="report-quick")
+    return dataclasses.replace(
+        AtlasSettings.full(), name="report", branch_max_points=30, map_n=(12, 12),
+        maps=("pushoff", "ankle_blend"), max_switch_checks=16, switch_before_s=30.0,
+        switch_after_s=60.0,
+    )  # fmt: skip
+
+
+def _atlas(quick: bool, out: Path, engine: str, log: bool) -> dict:
+    import dataclasses
+
+    from fowalk.atlas.run import run_atlas
+
+    settings = dataclasses.replace(report_atlas_settings(quick), engine=engine)
+    _say(f"claim atlas ({settings.name} settings)", log)
+    try:
+        summary = run_atlas(settings, out=out / "atlas", backend="loky", progress=log)
+    except Exception as exc:  # the atlas's failure is the section's outcome
+        _LOG.debug("atlas failed", exc_info=True)
+        return {"status": "failed", "message": f"{type(exc).__name__}: {exc}",
+                "settings": settings.to_dict()}  # fmt: skip
+    summary["figures"] = atlas_figures(summary, out)
+    summary.pop("records", None)  # every point is in atlas/summary.json
+    return summary
+
+
+def atlas_figures(summary: dict, out_dir: str | Path) -> list[str]:
+    """Draw the atlas's figures into ``out_dir``: each map (frozen max|λ|, one panel per
+    frozen-placement reading) and the branches (frozen max|λ| along each). Returns the
+    file names. The data files are read from ``out_dir`` / the atlas folder the summary
+    names; a figure that cannot be drawn is left out (logged)."""
+    from fowalk.viz.common import panels, save_figure
+
+    out = Path(out_dir)
+    atlas_dir = Path(summary.get("out") or out)
+    names: list[str] = []
+    for preset_name, stage in (summary.get("maps") or {}).items():
+        for name, m in ((stage or {}).get("maps") or {}).items():
+            if m.get("status") != "ok" or not m.get("file"):
+                continue
+            try:
+                names.append(
+                    _map_figure(atlas_dir / m["file"], out / f"atlas_map_{preset_name}_{name}.png")
+                )
+            except Exception:  # a figure is not worth the report
+                _LOG.warning("atlas: could not draw the map %s", name, exc_info=True)
+    for preset_name, stage in (summary.get("branches") or {}).items():
+        files = [b["file"] for b in (stage or {}).get("branches", []) if b.get("file")]
+        if not files:
+            continue
+        try:
+            from fowalk.viz.branches import draw_branch
+
+            ncols = min(4, len(files))
+            nrows = -(-len(files) // ncols)
+            fig, axs = panels(None, nrows, ncols, figsize=(3.2 * ncols, 2.6 * nrows), dpi=110,
+                              squeeze=False)  # fmt: skip
+            flat = list(axs.reshape(-1))
+            for ax, f in zip(flat, files, strict=False):
+                draw_branch(atlas_dir / f, "max_modulus", ax=ax, maps=("frozen",), labels=False)
+                ax.axhline(1.0, color="0.5", lw=0.6)
+                ax.set_title(Path(f).stem.split("_", 3)[-1], fontsize=8)
+            for ax in flat[len(files) :]:
+                ax.set_axis_off()
+            path = save_figure(fig, out / f"atlas_branches_{preset_name}.png")
+            names.append(path.name)
+        except Exception:
+            _LOG.warning("atlas: could not draw the branches of %s", preset_name, exc_info=True)
+    return names
+
+
+def _map_figure(path: Path, png: Path) -> str:
+    from fowalk.atlas.maps import open_map
+    from fowalk.viz.atlas import draw_atlas_map
+    from fowalk.viz.common import panels, save_figure
+
+    ds = open_map(path)
+    readings = [str(r) for r in ds["frozen_reading"].values]
+    fig, axs = panels(None, 1, len(readings), figsize=(4.2 * len(readings), 3.6), dpi=110,
+                      squeeze=False)  # fmt: skip
+    for ax, r in zip(axs[0], readings, strict=True):
+        draw_atlas_map(ds, ax=ax, reading=r)
+    return save_figure(fig, png).name
+
+
+def _verdict_text(holds: bool | None) -> str:
+    return {True: "**holds**", False: "**does not hold**", None: "**undecided**"}[holds]
+
+
+def format_atlas_section(a: dict, mode: str) -> str:
+    """The report's section "Where does the ankle-only claim hold?" as Markdown."""
+    from tabulate import tabulate
+
+    lines = ["## Where does the ankle-only claim hold?", ""]
+    if a.get("status") == "failed":
+        return "\n".join([*lines, f"The atlas failed: {a['message']}", ""])
+    st = a["settings"]
+    maps = ", ".join(st["maps"]) or "none"
+    lines += [
+        "Over the readings the paper leaves open (docs/model.md) and the open parameters "
+        "within their a-priori bounds: is there an admissible 1.2 m/s gait of the ankle "
+        "model that is stable with foot placement frozen (max|λ| < 1) and passes the "
+        "switch-off check (paper Fig. 11)? Admissibility bands and tolerances are fixed "
+        "before any atlas is computed (docs/atlas.md).",
+        "",
+        f"Atlas computed ({mode} mode, settings `{st['name']}`): presets "
+        f"{', '.join(st['presets'])}; branches up to {st['branch_max_points']} points; maps "
+        f"{maps} at {st['map_n'][0]} x {st['map_n'][1]}; search "
+        f"{'on' if st['search'] else 'off'}; switch-off {st['switch_before_s']:g} s with "
+        f"feedback, {st['switch_after_s']:g} s frozen; {a['elapsed_s']:.0f} s."
+        + (" This is the coarse quick-mode atlas: fewer points, short horizons; the full "
+           "report's verdict is the one to quote." if mode == "quick" else ""),
+        "",
+        f"Verdict: the claim {_verdict_text(a['claim_holds'])} over this atlas: "
+        f"{a['claim_message']}.",
+        "",
+        tabulate([[a["points"], a["gaits"], a["admissible_points"], a["frozen_stable_points"],
+                   a["admissible_frozen_stable_points"], a["switch_off_checked_points"],
+                   a["switch_off_passed_points"]]],
+                 headers=["points", "gaits", "admissible", "frozen-stable",
+                          "admissible and frozen-stable", "switch-off checked",
+                          "switch-off passed"], tablefmt="github"),
+        "",
+        "A point is a gait with one frozen-placement reading (the readings share the orbit).",
+        "",
+    ]  # fmt: skip
+    lines += _best_lines(a)
+    lines += _region_lines(a)
+    lines += _branch_lines(a)
+    lines += _map_lines(a)
+    lines += _sensitivity_lines(a)
+    lines += _depends_lines(a)
+    return "\n".join(lines)
+
+
+def _best_lines(a: dict) -> list[str]:
+    if a["min_frozen_max_modulus"] is None:
+        lo = (a["distribution"].get("all_readings", {}).get("all") or {}).get("q00")
+        return ["Best gait found: no admissible gait in the atlas; the smallest frozen "
+                f"max|λ| over all points is {_fmt(lo, '.4f')}.", ""]  # fmt: skip
+    p = a["argmin_point"]
+    return [
+        f"Best admissible gait found: frozen max|λ| {a['min_frozen_max_modulus']:.4f} "
+        f"({p['source']}, reading {p['reading']}), feedback max|λ| "
+        f"{_fmt(p['max_modulus'], '.4f')}:",
+        "",
+        "    fowalk orbit --preset " + p["preset"] + "".join(f" --set {x}" for x in a["argmin"]),
+        "",
+    ]
+
+
+def _region_lines(a: dict) -> list[str]:
+    from tabulate import tabulate
+
+    if not a["region"]:
+        return ["Region: no admissible frozen-stable point.", ""]
+    body = [[g["source"], g["reading"], g["points"], _fmt(g["min_frozen_max_modulus"], ".4f"),
+             "; ".join(f"{k} {lo:.4g}..{hi:.4g}" for k, (lo, hi) in g["ranges"].items())]
+            for g in a["region"]]  # fmt: skip
+    head = ["found by", "frozen reading", "points", "min frozen max abs(λ)", "ranges"]
+    return ["Region (admissible and frozen-stable):", "",
+            tabulate(body, headers=head, tablefmt="github", disable_numparse=True), ""]  # fmt: skip
+
+
+def _branch_lines(a: dict) -> list[str]:
+    from tabulate import tabulate
+
+    body = []
+    for preset_name, stage in (a.get("branches") or {}).items():
+        if stage.get("status") != "ok":
+            body.append(
+                [preset_name, "—", "—", "—", "—", "—", f"{stage['status']}: {stage['message']}"]
+            )
+            continue
+        for b in stage.get("branches", []):
+            v = b.get("verdict") or {}
+            end = b.get("branch_end") or {}
+            body.append([preset_name, str(b.get("target")), str(b.get("n_points", "—")),
+                         _fmt(v.get("frozen_stable"), ".2f"), _fmt(v.get("admissible"), ".2f"),
+                         _fmt(v.get("both"), ".2f"),
+                         f"{end.get('status', '—')}: {end.get('message', '')}"])  # fmt: skip
+    if not body:
+        return []
+    head = ["preset", "branch in", "points", "frozen-stable", "admissible", "both", "end"]
+    return ["Branches from the preset's gait (fractions of the points):", "",
+            tabulate(body, headers=head, tablefmt="github", disable_numparse=True), ""]  # fmt: skip
+
+
+def _map_lines(a: dict) -> list[str]:
+    from tabulate import tabulate
+
+    body = []
+    for preset_name, stage in (a.get("maps") or {}).items():
+        for name, m in (stage.get("maps") or {}).items():
+            if m.get("status") != "ok":
+                body.append([preset_name, name, "—", "—", "—", f"{m['status']}: {m['message']}"])
+                continue
+            s = m["summary"]
+            body.append([preset_name, name, f"{m['gait_cells']} of {m['cells']}",
+                         str(s["admissible_points"]), str(s["frozen_stable_points"]),
+                         str(s["admissible_frozen_stable_points"])])  # fmt: skip
+    if not body:
+        return []
+    figs = [f for f in a.get("figures", []) if f.startswith("atlas_")]
+    head = ["preset", "map", "cells with a gait", "admissible points", "frozen-stable points",
+            "both / outcome"]  # fmt: skip
+    return ["Maps (points = cells x frozen readings):", "",
+            tabulate(body, headers=head, tablefmt="github", disable_numparse=True), "",
+            *(["Figures: " + ", ".join(f"`{f}`" for f in figs), ""] if figs else [])]  # fmt: skip
+
+
+def _sensitivity_lines(a: dict) -> list[str]:
+    from tabulate import tabulate
+
+    body = []
+    for preset_name, stage in (a.get("sensitivities") or {}).items():
+        for where, res in ((stage or {}).get("at") or {}).items():
+            if res.get("status") != "ok":
+                body.append(
+                    [preset_name, where, "—", "—", "—", "—", f"{res['status']}: {res['message']}"]
+                )
+                continue
+            for x in res["sensitivities"]:
+                body.append([preset_name, where, x.get("field"), _fmt(x.get("derivative"), ".4g"),
+                             _fmt(x.get("fd_derivative"), ".4g"), _fmt(x.get("scaled"), ".4g"),
+                             str(x.get("rank", "—"))])  # fmt: skip
+    if not body:
+        return []
+    head = ["preset", "at", "field", "d abs(λ)/dp", "central difference", "x range width", "rank"]
+    return ["Sensitivities of the frozen map's dominant multiplier (eigenvalue perturbation, "
+            "checked by a central difference of abs(λ) itself; scaled by the open "
+            "parameter's range width):", "",
+            tabulate(body, headers=head, tablefmt="github", disable_numparse=True), ""]  # fmt: skip
+
+
+def _depends_lines(a: dict) -> list[str]:
+    failed = []
+    for k in ("branches", "maps", "search", "sensitivities"):
+        for p, o in (a.get(k) or {}).items():
+            if isinstance(o, dict) and o.get("status") == "failed":
+                failed.append(f"{k} ({p}): {o['message']}")
+    sw = a.get("switch_off") or {}
+    if sw.get("status") == "failed":
+        failed.append(f"switch-off checks: {sw['message']}")
+    lines = ["What the answer depends on: the admissibility bands (heel-off 45-55 %, toe-off "
+             "60-72 % of the stride, push-off angle reached within 1°, no pulling contact, "
+             "clearance, double support, no flight), the readings and bounds explored (the "
+             "atlas covers only them), the resolution of the maps and branches, and the "
+             "switch-off horizons above."]  # fmt: skip
+    if a.get("unchecked_admissible_frozen_stable_points"):
+        lines.append(f"{a['unchecked_admissible_frozen_stable_points']} admissible "
+                     "frozen-stable points were not switch-off checked.")  # fmt: skip
+    if failed:
+        lines += ["", "Stages that failed (the verdict does not cover them):", "",
+                  *[f"- {f}" for f in failed]]  # fmt: skip
+    return [*lines, ""]
