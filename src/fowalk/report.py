@@ -648,15 +648,18 @@ def _sensitivity_lines(a: dict) -> list[str]:
             tabulate(body, headers=head, tablefmt="github", disable_numparse=True), ""]  # fmt: skip
 
 
+def _failures(obj: Any, path: str) -> list[str]:
+    """Every nested stage outcome with status ``failed``: ``path: message``."""
+    if not isinstance(obj, dict):
+        return []
+    if obj.get("status") == "failed":
+        return [f"{path}: {obj.get('message')}"]
+    return [f for k, v in obj.items() for f in _failures(v, f"{path} / {k}" if path else k)]
+
+
 def _depends_lines(a: dict) -> list[str]:
-    failed = []
-    for k in ("branches", "maps", "search", "sensitivities"):
-        for p, o in (a.get(k) or {}).items():
-            if isinstance(o, dict) and o.get("status") == "failed":
-                failed.append(f"{k} ({p}): {o['message']}")
-    sw = a.get("switch_off") or {}
-    if sw.get("status") == "failed":
-        failed.append(f"switch-off checks: {sw['message']}")
+    failed = [f for k in ("branches", "maps", "search", "switch_off", "sensitivities")
+              for f in _failures(a.get(k), k)]  # fmt: skip
     lines = ["What the answer depends on: the admissibility bands (heel-off 45-55 %, toe-off "
              "60-72 % of the stride, push-off angle reached within 1°, no pulling contact, "
              "clearance, double support, no flight), the readings and bounds explored (the "

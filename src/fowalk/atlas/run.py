@@ -596,12 +596,14 @@ def _sensitivities(run: _Run, preset_name: str, best: AtlasRecord | None) -> dic
     from fowalk.model.registry import preset
 
     s = run.settings
+    base = preset(preset_name)
     fields = s.sensitivity_fields
     if fields is None:
         fields = tuple(o.field for o in _open_parameters(preset_name))
+    fields = tuple(f for f in fields if hasattr(base, f))
     if not fields:
-        return _skipped("no fields")
-    at = {"preset": preset(preset_name)}
+        return _skipped(f"preset {preset_name!r} has none of the fields to differentiate in")
+    at = {"preset": base}
     if best is not None:
         at["best_admissible"] = best.params()
     res = {}

@@ -62,7 +62,7 @@ def settings_from_args(args: argparse.Namespace):
     return dataclasses.replace(s, **changes)
 
 
-def _check_fields(settings, preset_name: str) -> None:
+def _check_fields(args: argparse.Namespace, preset_name: str) -> None:
     """``--open`` must name open parameters, ``--sensitivities`` fields of the preset."""
     import dataclasses as dc
 
@@ -71,12 +71,12 @@ def _check_fields(settings, preset_name: str) -> None:
 
     opens = [o.field for o in _open_parameters(preset_name)]
     valid = ", ".join(opens) or "none"
-    for f in settings.branch_parameters or ():
+    for f in _names(args.open, "--open") or ():
         if f not in opens:
             raise ParameterError(f"--open: {f!r} is not an open parameter of preset "
                                  f"{preset_name!r}; valid: {valid}")  # fmt: skip
     fields = {f.name for f in dc.fields(preset(preset_name))}
-    for f in settings.sensitivity_fields or ():
+    for f in _names(args.sensitivities, "--sensitivities") or ():
         if f not in fields:
             raise ParameterError(f"--sensitivities: {f!r} is not a parameter of preset "
                                  f"{preset_name!r}; valid: {valid}")  # fmt: skip
@@ -93,7 +93,7 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     maps = _names(args.maps, "--maps")
     check_request(settings, readings=readings, maps=maps)  # exit 2 before any computation
     for p in settings.presets:
-        _check_fields(settings, p)
+        _check_fields(args, p)
     summary = run_atlas(settings, readings=readings, maps=maps, search=args.search,
                         out=args.out, backend=args.backend, scheduler=args.scheduler,
                         progress=not args.json)  # fmt: skip
@@ -101,6 +101,7 @@ def cmd_atlas(args: argparse.Namespace) -> int:
         from fowalk.report import atlas_figures
 
         summary["figures"] = atlas_figures(summary, args.out)
+    summary["out"] = str(args.out)
     if emit(_json(summary), argparse.Namespace(json=args.json)):
         return 0
     _print(summary, args.out)
