@@ -657,14 +657,32 @@ def _failures(obj: Any, path: str) -> list[str]:
     return [f for k, v in obj.items() for f in _failures(v, f"{path} / {k}" if path else k)]
 
 
+def _top_sensitivities(a: dict, k: int = 3) -> str:
+    """The ``k`` fields of largest scaled sensitivity at the first preset's gait."""
+    for stage in (a.get("sensitivities") or {}).values():
+        res = ((stage or {}).get("at") or {}).get("preset") or {}
+        rows = [x for x in res.get("sensitivities", []) if x.get("scaled") is not None]
+        rows.sort(key=lambda x: -abs(x["scaled"]))
+        return ", ".join(f"{x['field']} ({x['scaled']:+.3g})" for x in rows[:k])
+    return ""
+
+
 def _depends_lines(a: dict) -> list[str]:
     failed = [f for k in ("branches", "maps", "search", "switch_off", "sensitivities")
               for f in _failures(a.get(k), k)]  # fmt: skip
-    lines = ["What the answer depends on: the admissibility bands (heel-off 45-55 %, toe-off "
-             "60-72 % of the stride, push-off angle reached within 1°, no pulling contact, "
-             "clearance, double support, no flight), the readings and bounds explored (the "
-             "atlas covers only them), the resolution of the maps and branches, and the "
+    from fowalk.atlas.admissible import BANDS, PUSHOFF_ANGLE_TOL_DEG
+
+    (h0, h1), (t0, t1) = BANDS["heel_off_pct"], BANDS["toe_off_pct"]
+    lines = [f"What the answer depends on: the admissibility criteria (heel-off {h0:g}-{h1:g} "
+             f"%, toe-off {t0:g}-{t1:g} % of the stride, push-off angle reached within "
+             f"{PUSHOFF_ANGLE_TOL_DEG:g}°, no pulling contact, clearance, double support, no "
+             "flight; fixed before any atlas was computed), the readings and bounds explored "
+             "(the atlas covers only them), the resolution of the maps and branches, and the "
              "switch-off horizons above."]  # fmt: skip
+    top = _top_sensitivities(a)
+    if top:
+        lines.append(f"The frozen max|λ| at the preset's gait is most sensitive to {top} "
+                     "(scaled by the range width).")  # fmt: skip
     if a.get("unchecked_admissible_frozen_stable_points"):
         lines.append(f"{a['unchecked_admissible_frozen_stable_points']} admissible "
                      "frozen-stable points were not switch-off checked.")  # fmt: skip

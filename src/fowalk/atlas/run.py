@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from fowalk.atlas.point import FROZEN_READINGS
 from fowalk.model.params import ParameterError
 from fowalk.util import atomic_write_bytes, dumps, get_logger, progress
 
@@ -50,8 +51,6 @@ __all__ = [
 
 _LOG = get_logger(__name__)
 
-#: The frozen-placement readings every gait is evaluated under (``fp_frozen_reading``).
-FROZEN_READINGS = ("com", "stance-foot", "leg-angle")
 #: Quantiles of the frozen max|λ| reported in the summary's ``distribution``.
 QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
 #: Stage names, in the order they run.
@@ -191,6 +190,9 @@ class AtlasRecord:
         from fowalk.model.registry import preset
 
         values = {**dict(self.settings), "fp_frozen_reading": self.reading}
+        if self.reading != "com" and "fp_frozen_blend" in values:
+            # the blend moves the com target only (as evaluate_point evaluates the others)
+            values["fp_frozen_blend"] = 0.0
         return with_overrides(preset(self.preset), values)
 
     def to_dict(self) -> dict:
@@ -249,12 +251,12 @@ def _skipped(why: str) -> dict:
 # --- the records of each stage ----------------------------------------------------------
 def _point_records(point: Any, source: str, readings: Sequence[str]) -> list[AtlasRecord]:
     """The records of one AtlasPoint (one per frozen reading it was evaluated under)."""
-    if getattr(point, "status", None) is None or point.status.value != "ok":
+    if not point.ok:
         return []
     settings = tuple(sorted((k, v) for k, v in point.settings if k != "fp_frozen_reading"))
     if point.free and not any(k == point.free for k, _ in settings):
         settings = tuple(sorted((*settings, (point.free, float(point.free_value)))))
-    adm = point.admissible
+    adm = None if point.admissibility is None else point.admissible
     out = []
     for r in readings:
         m = point.frozen_multipliers.get(r)
@@ -446,7 +448,6 @@ def _open_parameters(preset_name: str) -> tuple:
 
 def _branches(run: _Run, preset_name: str) -> dict:
     from fowalk.atlas.branches import reading_branches
-
     from fowalk.continuation.storage import write_branch
     from fowalk.model.registry import preset
 
@@ -592,7 +593,6 @@ def _switch_off(run: _Run, checks: dict[int, dict]) -> dict:
 
 def _sensitivities(run: _Run, preset_name: str, best: AtlasRecord | None) -> dict:
     from fowalk.atlas.sensitivity import sensitivities
-
     from fowalk.model.registry import preset
 
     s = run.settings
