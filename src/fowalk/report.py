@@ -485,11 +485,11 @@ def atlas_figures(summary: dict, out_dir: str | Path) -> list[str]:
 
 
 def _map_figure(path: Path, png: Path) -> str:
-    from fowalk.atlas.maps import open_map
+    from fowalk.atlas.maps import read_map
     from fowalk.viz.atlas import draw_atlas_map
     from fowalk.viz.common import panels, save_figure
 
-    ds = open_map(path)
+    ds = read_map(path)
     readings = [str(r) for r in ds["frozen_reading"].values]
     fig, axs = panels(None, 1, len(readings), figsize=(4.2 * len(readings), 3.6), dpi=110,
                       squeeze=False)  # fmt: skip

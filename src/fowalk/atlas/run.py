@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from fowalk.atlas.maps import MAPS, STATUSES, MapFileError, run_map
 from fowalk.atlas.point import FROZEN_READINGS
 from fowalk.model.params import ParameterError
 from fowalk.util import atomic_write_bytes, dumps, get_logger, progress
@@ -222,13 +223,16 @@ def _finite(v: float) -> float | None:
 
 
 # --- stage outcomes ---------------------------------------------------------------------
-def _stage(name: str, fn: Callable[[], dict], log: bool) -> dict:
+def _stage(name: str, fn: Callable[[], dict], log: bool, refuse: tuple = ()) -> dict:
     """Run one stage; its failure is an outcome (status ``failed``, the message), the
-    traceback goes to the debug log."""
+    traceback goes to the debug log. Exceptions of the types ``refuse`` (bad input found
+    only now, e.g. a map file of other settings) propagate."""
     t = time.perf_counter()
     _say(f"{name}", log)
     try:
         res = fn()
+    except refuse:
+        raise
     except Exception as exc:  # a stage's failure is an outcome of the atlas, not a crash
         _LOG.debug("atlas stage %s failed:\n%s", name, traceback.format_exc())
         res = {"status": "failed", "message": f"{type(exc).__name__}: {exc}"}
@@ -270,26 +274,22 @@ def _point_records(point: Any, source: str, readings: Sequence[str]) -> list[Atl
 
 def _map_records(ds: Any, name: str, preset_name: str, free: str) -> list[AtlasRecord]:
     """The records of a map's cells that hold a gait (one per cell and frozen reading)."""
-    fx, fy = ds.attrs.get("field_x"), ds.attrs.get("field_y")
-    if fx is None or fy is None:
-        fx, fy = (d for d in ds["max_modulus"].dims if d != "frozen_reading")
-    fm = ds["frozen_max_modulus"].transpose(fx, fy, "frozen_reading").values
-    adm = ds["admissible"].transpose(fx, fy).values
-    mm = ds["max_modulus"].transpose(fx, fy).values
-    fv = ds["free_value"].transpose(fx, fy).values
+    fx, fy = ds.attrs["x_field"], ds.attrs["y_field"]
+    ok = ds["status"].transpose(fy, fx).values == STATUSES.index("ok")
+    fm = ds["frozen_max_modulus"].transpose(fy, fx, "frozen_reading").values
+    adm = ds["admissible"].transpose(fy, fx).values
+    mm = ds["max_modulus"].transpose(fy, fx).values
+    fv = ds["free_value"].transpose(fy, fx).values
     xs, ys = ds[fx].values, ds[fy].values
     readings = [str(r) for r in ds["frozen_reading"].values]
     out = []
-    for i, x in enumerate(xs):
-        for j, y in enumerate(ys):
-            if not math.isfinite(fv[i, j]):
-                continue
-            settings = tuple(sorted(((fx, float(x)), (fy, float(y)), (free, float(fv[i, j])))))
-            for k, r in enumerate(readings):
-                if math.isfinite(fm[i, j, k]):
-                    out.append(AtlasRecord(f"map:{name}", preset_name, settings, r,
-                                           float(fm[i, j, k]), bool(adm[i, j]),
-                                           float(mm[i, j])))  # fmt: skip
+    for j, i in zip(*np.nonzero(ok), strict=True):
+        settings = tuple(sorted(((fx, float(xs[i])), (fy, float(ys[j])), (free, float(fv[j, i])))))
+        a = None if adm[j, i] < 0 else bool(adm[j, i])
+        for k, r in enumerate(readings):
+            if math.isfinite(fm[j, i, k]):
+                out.append(AtlasRecord(f"map:{name}", preset_name, settings, r,
+                                       float(fm[j, i, k]), a, float(mm[j, i])))  # fmt: skip
     return out
 
 
@@ -484,8 +484,6 @@ def _slug(v: object) -> str:
 
 
 def _maps(run: _Run, preset_name: str) -> dict:
-    from fowalk.atlas.maps import MAPS, run_map
-
     if not run.maps:
         return _skipped("no maps requested")
     res = {}
@@ -500,14 +498,16 @@ def _maps(run: _Run, preset_name: str) -> dict:
 
         def one(name=name, path=path) -> dict:
             ds = run_map(preset_name, name, n=run.settings.map_n, out=path, backend=run.backend,
-                         scheduler=run.scheduler, speed=run.settings.speed_mps)  # fmt: skip
+                         scheduler=run.scheduler, speed=run.settings.speed_mps,
+                         free=run.settings.free, engine=run.settings.engine,
+                         progress_bar=None if run.log else False)  # fmt: skip
             recs = _map_records(ds, name, preset_name, run.settings.free)
             run.records.extend(recs)
             return {"file": path.name, "cells": int(np.prod(run.settings.map_n)),
                     "gait_cells": len({r.settings for r in recs}),
                     "summary": summarize(recs)}  # fmt: skip
 
-        res[name] = _stage(f"map {name} ({preset_name})", one, run.log)
+        res[name] = _stage(f"map {name} ({preset_name})", one, run.log, (MapFileError,))
     return {"maps": res}
 
 
@@ -678,10 +678,12 @@ def run_atlas(
                tuple(settings.maps if maps is None else maps), progress)  # fmt: skip
     stages: dict[str, Any] = {k: {} for k in STAGES}
     for name in settings.presets:
+        # the maps first: a map file of other settings is refused before the long stages
+        stages["maps"][name] = _stage(f"maps of {name}", lambda n=name: _maps(run, n), progress,
+                                      (MapFileError,))  # fmt: skip
         stages["branches"][name] = _stage(
             f"branches of {name}", lambda n=name: _branches(run, n), progress
         )
-        stages["maps"][name] = _stage(f"maps of {name}", lambda n=name: _maps(run, n), progress)
         stages["search"][name] = (
             _stage(f"search from {name}", lambda n=name: _search(run, n), progress)
             if search else _skipped("not requested (--search)")
@@ -737,8 +739,6 @@ def check_request(
                 raise ParameterError(f"{name}: reading {r!r} is not valid; valid: {known}")
     names = settings.maps if maps is None else maps
     if names:
-        from fowalk.atlas.maps import MAPS
-
         for m in names:
             if m not in MAPS:
                 raise ParameterError(f"maps: map {m!r} is not valid; valid: {', '.join(MAPS)}")
