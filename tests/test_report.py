@@ -75,3 +75,31 @@ def test_verdict_against_an_independent_method(report_dir):
         assert abs(v.max_nonstructural_modulus - r["stability"]["max_nonstructural_modulus"]) < 1e-6
         assert abs(v.max_modulus - r["max_modulus"]) < 1e-6
         assert v.stable == r["stable"] == (r["fp"] == "on")
+
+
+@pytest.mark.slow
+def test_atlas_section(report_dir):
+    md = (report_dir / "summary.md").read_text()
+    assert "## Where does the ankle-only claim hold?" in md
+    assert "coarse quick-mode atlas" in md  # the quick report says its atlas is coarse
+    a = json.loads((report_dir / "summary.json").read_text())["atlas"]
+    for key in ("points", "admissible_points", "frozen_stable_points",
+                "admissible_frozen_stable_points", "switch_off_passed_points", "claim_holds",
+                "min_frozen_max_modulus", "argmin", "distribution", "sensitivities",
+                "branches", "maps", "search", "elapsed_s", "settings"):  # fmt: skip
+        assert key in a, key
+    # the counts nest: admissible and frozen-stable points are points of both kinds
+    both = a["admissible_frozen_stable_points"]
+    assert both <= min(a["admissible_points"], a["frozen_stable_points"]) <= a["points"]
+    unchecked = a["unchecked_admissible_frozen_stable_points"]
+    if a["claim_holds"] is True:  # a passed switch-off check at an admissible point
+        assert both > 0 and a["switch_off_passed_points"] > 0
+    else:  # undecided only while admissible frozen-stable points are left unchecked
+        assert (a["claim_holds"] is None) == (unchecked > 0)
+    # no stage of the quick atlas fails: each ran (or was skipped, the search by default)
+    for stage in ("branches", "maps", "sensitivities"):
+        for preset_name, outcome in a[stage].items():
+            assert outcome["status"] == "ok", (stage, preset_name, outcome["message"])
+    assert a["search"]["case2"]["status"] == "skipped"
+    for f in a["figures"]:
+        assert (report_dir / f).read_bytes()[:8] == PNG_MAGIC, f

@@ -491,10 +491,13 @@ def _map_figure(path: Path, png: Path) -> str:
 
     ds = read_map(path)
     readings = [str(r) for r in ds["frozen_reading"].values]
-    fig, axs = panels(None, 1, len(readings), figsize=(4.2 * len(readings), 3.6), dpi=110,
+    fig, axs = panels(None, 1, len(readings), figsize=(5.0 * len(readings), 4.0), dpi=110,
                       squeeze=False)  # fmt: skip
     for ax, r in zip(axs[0], readings, strict=True):
         draw_atlas_map(ds, ax=ax, reading=r)
+        ax.set_title(f"frozen placement: {r}", fontsize=9)
+    fig.suptitle(f"{ds.attrs.get('preset', '')}: {ds.attrs['x_field']} x {ds.attrs['y_field']}",
+                 fontsize=10)  # fmt: skip
     return save_figure(fig, png).name
 
 
