@@ -591,12 +591,13 @@ def _branch_lines(a: dict) -> list[str]:
             )
             continue
         for b in stage.get("branches", []):
-            v = b.get("verdict") or {}
             end = b.get("branch_end") or {}
-            body.append([preset_name, str(b.get("target")), str(b.get("n_points", "—")),
-                         _fmt(v.get("frozen_stable"), ".2f"), _fmt(v.get("admissible"), ".2f"),
-                         _fmt(v.get("both"), ".2f"),
-                         f"{end.get('status', '—')}: {end.get('message', '')}"])  # fmt: skip
+            body.append([preset_name, b.get("label", b.get("field")), str(b.get("n_points", "—")),
+                         _fmt(b.get("frozen_stable_fraction"), ".2f"),
+                         _fmt(b.get("admissible_fraction"), ".2f"),
+                         _fmt(b.get("both_fraction"), ".2f"),
+                         f"{end.get('status', b.get('status'))}: "
+                         f"{end.get('message') or b.get('message', '')}"])  # fmt: skip
     if not body:
         return []
     head = ["preset", "branch in", "points", "frozen-stable", "admissible", "both", "end"]
@@ -639,12 +640,13 @@ def _sensitivity_lines(a: dict) -> list[str]:
                 )
                 continue
             for x in res["sensitivities"]:
-                body.append([preset_name, where, x.get("field"), _fmt(x.get("derivative"), ".4g"),
-                             _fmt(x.get("fd_derivative"), ".4g"), _fmt(x.get("scaled"), ".4g"),
-                             str(x.get("rank", "—"))])  # fmt: skip
+                body.append([preset_name, where, x.get("field"), _fmt(x.get("eig"), ".4g"),
+                             _fmt(x.get("fd"), ".4g"), _fmt(x.get("scaled"), ".4g"),
+                             str(x.get("rank", "—")), x.get("status", "")])  # fmt: skip
     if not body:
         return []
-    head = ["preset", "at", "field", "d abs(λ)/dp", "central difference", "x range width", "rank"]
+    head = ["preset", "at", "field", "d abs(λ)/dp", "central difference", "scaled", "rank",
+            "status"]  # fmt: skip
     return ["Sensitivities of the frozen map's dominant multiplier (eigenvalue perturbation, "
             "checked by a central difference of abs(λ) itself; scaled by the open "
             "parameter's range width):", "",

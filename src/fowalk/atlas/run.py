@@ -164,6 +164,9 @@ class AtlasRecord:
         Whether the gait passes every admissibility criterion (None: not known).
     max_modulus : float
         Largest multiplier modulus with feedback (NaN: not known).
+    point : AtlasPoint, optional
+        The evaluated gait, when the stage keeps it (branches, search): it seeds the
+        switch-off check's gait; a map cell's gait is reached again from the preset.
     """
 
     source: str
@@ -173,6 +176,7 @@ class AtlasRecord:
     frozen_max_modulus: float
     admissible: bool | None
     max_modulus: float = math.nan
+    point: Any = field(default=None, compare=False, repr=False)
 
     @property
     def frozen_stable(self) -> bool:
@@ -268,7 +272,7 @@ def _point_records(point: Any, source: str, readings: Sequence[str]) -> list[Atl
             continue
         out.append(AtlasRecord(source, point.preset, settings, r, float(np.max(np.abs(m))),
                                None if adm is None else bool(adm),
-                               float(point.max_modulus)))  # fmt: skip
+                               float(point.max_modulus), point))  # fmt: skip
     return out
 
 
@@ -464,18 +468,18 @@ def _branches(run: _Run, preset_name: str) -> dict:
     out = []
     for k, ab in enumerate(found):
         d = ab.to_dict()
-        d.pop("points", None)  # the points are in the branch file
-        path = run.out / f"branch_{preset_name}_{k:02d}_{_slug(d.get('target', k))}.nc"
-        try:
-            write_branch(
-                path, ab.branch, preset(preset_name), settings={"target": str(d.get("target", k))}
-            )
-            d["file"] = path.name
-        except Exception as exc:  # a branch that cannot be stored is still reported
-            d["file"], d["file_message"] = None, f"{type(exc).__name__}: {exc}"
+        label = f"{ab.field}->{ab.p_to:g}"
+        d["label"] = label
+        path = run.out / f"branch_{preset_name}_{k:02d}_{_slug(label)}.nc"
+        if ab.branch.points:
+            try:
+                write_branch(path, ab.branch, preset(preset_name), settings={"target": label})
+                d["file"] = path.name
+            except Exception as exc:  # a branch that cannot be stored is still reported
+                d["file_message"] = f"{type(exc).__name__}: {exc}"
         out.append(d)
         for q in ab.points:
-            run.records += _point_records(q, f"branch:{d.get('target', k)}", FROZEN_READINGS)
+            run.records += _point_records(q, f"branch:{label}", FROZEN_READINGS)
     return {"targets": targets, "branches": out}
 
 
@@ -545,24 +549,30 @@ def _search_points(res: Any) -> list:
 
 
 class _SwitchOff:
-    """The switch-off check of a block of points (picklable: runs in a worker)."""
+    """The switch-off check of a block of points (picklable: runs in a worker).
 
-    def __init__(self, params: Sequence[Any], before_s: float, after_s: float, engine: str):
-        self.params, self.before_s, self.after_s, self.engine = (
-            list(params),
-            before_s,
-            after_s,
-            engine,
-        )
+    Each point's gait is reached again under its own frozen reading
+    (:func:`~fowalk.atlas.point.evaluate_point`, seeded by the stage's gait where there is
+    one, else by the homotopy from the preset): the check runs from that orbit, so a gait
+    unstable with feedback is checked too.
+    """
+
+    def __init__(self, records: Sequence[AtlasRecord], settings: AtlasSettings):
+        self.records, self.settings = list(records), settings
 
     def __call__(self, cells: np.ndarray) -> dict[str, np.ndarray]:
+        from fowalk.atlas.point import evaluate_point
         from fowalk.atlas.switchoff import switch_off_check
 
+        s = self.settings
         out = np.empty(len(cells), dtype=object)
         for k, i in enumerate(cells):
+            rec = self.records[int(i)]
             try:
-                chk = switch_off_check(self.params[int(i)], after_s=self.after_s,
-                                       before_s=self.before_s, engine=self.engine)  # fmt: skip
+                pt = evaluate_point(rec.params(), preset=rec.preset, seed=rec.point,
+                                    free=s.free, speed=s.speed_mps, engine=s.engine)  # fmt: skip
+                chk = switch_off_check(pt, after_s=s.switch_after_s, before_s=s.switch_before_s,
+                                       engine=s.engine)  # fmt: skip
                 out[k] = chk.to_dict()
             except Exception as exc:  # one point's failure is its outcome
                 out[k] = {"passed": None, "status": "failed",
@@ -577,8 +587,7 @@ def _switch_off(run: _Run, checks: dict[int, dict]) -> dict:
     idx, left = switch_off_candidates(run.records, s.max_switch_checks)
     if not idx:
         return _skipped("no frozen-stable point to check")
-    evaluate = _SwitchOff([run.records[i].params() for i in idx], s.switch_before_s,
-                          s.switch_after_s, s.engine)  # fmt: skip
+    evaluate = _SwitchOff([run.records[i] for i in idx], s)
     cells = np.arange(len(idx))
     with progress(total=len(idx), desc="switch-off", unit="pt",
                   enabled=None if run.log else False) as bar:  # fmt: skip
@@ -603,14 +612,25 @@ def _sensitivities(run: _Run, preset_name: str, best: AtlasRecord | None) -> dic
     fields = tuple(f for f in fields if hasattr(base, f))
     if not fields:
         return _skipped(f"preset {preset_name!r} has none of the fields to differentiate in")
-    at = {"preset": base}
-    if best is not None:
-        at["best_admissible"] = best.params()
-    res = {}
-    for label, params in at.items():
+    at: dict[str, Callable[[], Any]] = {"preset": lambda: base}
+    if best is not None:  # its gait under its own frozen reading, seeded as the check's
 
-        def one(params=params) -> dict:
-            sens = sensitivities(params, fields=list(fields), speed=s.speed_mps, free=s.free)
+        def best_point():
+            from fowalk.atlas.point import evaluate_point
+
+            pt = evaluate_point(best.params(), preset=best.preset, seed=best.point,
+                                free=s.free, speed=s.speed_mps, engine=s.engine)  # fmt: skip
+            if not pt.ok:
+                raise RuntimeError(f"the best admissible gait was not reached again: {pt.message}")
+            return pt
+
+        at["best_admissible"] = best_point
+    res = {}
+    for label, get in at.items():
+
+        def one(get=get) -> dict:
+            sens = sensitivities(get(), fields=tuple(fields), speed=s.speed_mps, free=s.free,
+                                 engine=s.engine)  # fmt: skip
             return {"sensitivities": [x.to_dict() for x in sens]}
 
         res[label] = _stage(f"sensitivities at {label}", one, run.log)
