@@ -451,7 +451,6 @@ def _open_parameters(preset_name: str) -> tuple:
 
 
 def _branches(run: _Run, preset_name: str) -> dict:
-    from fowalk.atlas.branches import reading_branches
     from fowalk.continuation.storage import write_branch
     from fowalk.model.registry import preset
 
@@ -463,6 +462,8 @@ def _branches(run: _Run, preset_name: str) -> dict:
                                                           if f in opens]  # fmt: skip
     if not targets:
         return _skipped(f"preset {preset_name!r} has no readings or open parameters to branch in")
+    from fowalk.atlas.branches import reading_branches
+
     found = reading_branches(preset_name, targets=targets, speed=s.speed_mps, free=s.free,
                              max_points=s.branch_max_points, engine=s.engine)  # fmt: skip
     out = []
@@ -746,11 +747,10 @@ def check_request(
     """Refuse an unknown preset, reading or map, or bad map sizes and budgets
     (:class:`~fowalk.model.params.ParameterError` naming the field, the value and the
     valid values), before anything is computed."""
-    from fowalk.model.params import PRESETS
+    from fowalk.model.registry import preset
 
     for p in settings.presets:
-        if p not in PRESETS:
-            raise ParameterError(f"preset = {p!r} is not valid; valid: {', '.join(PRESETS)}")
+        preset(p)  # an unknown preset: ParameterError naming the valid ones
     valid = sorted({r.name for p in settings.presets for r in _readings(p)})
     for name, given in (("readings", readings), ("branch_readings", settings.branch_readings)):
         for r in given or ():
