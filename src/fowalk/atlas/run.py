@@ -38,6 +38,7 @@ import numpy as np
 
 from fowalk.atlas.maps import MAPS, STATUSES, MapFileError, run_map
 from fowalk.atlas.point import FROZEN_READINGS
+from fowalk.atlas.search import FULL_BUDGET, QUICK_BUDGET
 from fowalk.model.params import ParameterError
 from fowalk.util import atomic_write_bytes, dumps, get_logger, progress
 
@@ -84,7 +85,9 @@ class AtlasSettings:
     map_n : tuple of int
         Cells per map axis ``(nx, ny)``.
     search_popsize, search_maxiter : int
-        Budget of the differential evolution per combination of readings.
+        Budget of the differential evolution per combination of readings
+        (:data:`fowalk.atlas.search.FULL_BUDGET`; quick:
+        :data:`~fowalk.atlas.search.QUICK_BUDGET`).
     sensitivity_fields : tuple of str or None
         Fields of the sensitivities; ``None``: every open parameter, ``()``: none.
     switch_before_s, switch_after_s : float
@@ -107,8 +110,8 @@ class AtlasSettings:
     branch_max_points: int = 60
     maps: tuple[str, ...] = ("pushoff", "foot", "ankle_blend", "timing")
     map_n: tuple[int, int] = (64, 64)
-    search_popsize: int = 8
-    search_maxiter: int = 20
+    search_popsize: int = FULL_BUDGET["popsize"]
+    search_maxiter: int = FULL_BUDGET["maxiter"]
     sensitivity_fields: tuple[str, ...] | None = None
     switch_before_s: float = 30.0
     switch_after_s: float = 60.0
@@ -132,8 +135,8 @@ class AtlasSettings:
             branch_max_points=12,
             maps=("pushoff",),
             map_n=(6, 6),
-            search_popsize=4,
-            search_maxiter=2,
+            search_popsize=QUICK_BUDGET["popsize"],
+            search_maxiter=QUICK_BUDGET["maxiter"],
             sensitivity_fields=("foot_length_m", "pushoff_angle_deg", "ka_ss_Nmprad"),
             switch_before_s=8.0,
             switch_after_s=12.0,
