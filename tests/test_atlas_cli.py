@@ -57,10 +57,16 @@ def test_distribution_is_over_all_and_admissible_points_per_reading():
     assert summarize([_rec(math.nan, True)])["distribution"]["com"]["all"] is None
 
 
-def test_switch_off_candidates_admissible_first():
+def test_switch_off_candidates_admissible_first_then_one_per_region():
     recs = [_rec(0.7, False, k=0), _rec(0.99, True, k=1), _rec(0.8, True, k=2), _rec(1.5, True)]
     idx, left = switch_off_candidates(recs, 2)
     assert idx == [2, 1] and left == 1  # admissible by modulus, then the inadmissible one
+    # two regions (sources): their best points first, then their second ones
+    a = [AtlasRecord("branch:a", "case2", (("x", k),), "com", 0.5 + 0.01 * k, True)
+         for k in range(3)]  # fmt: skip
+    b = [AtlasRecord("map:b", "case2", (("x", k),), "com", 0.9 + 0.01 * k, True) for k in range(2)]
+    recs = a + b
+    assert switch_off_candidates(recs, 3) == ([0, 3, 1], 2)
 
 
 # --- bad input: exit code 2, the option named ---------------------------------------------

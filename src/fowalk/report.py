@@ -415,9 +415,8 @@ def report_atlas_settings(quick: bool):
     if quick:
         return dataclasses.replace(AtlasSettings.quick(), name="report-quick")
     return dataclasses.replace(
-        AtlasSettings.full(), name="report", branch_max_points=30, map_n=(12, 12),
-        maps=("pushoff", "ankle_blend"), max_switch_checks=16, switch_before_s=30.0,
-        switch_after_s=60.0,
+        AtlasSettings.full(), name="report", branch_max_points=30, map_n=(8, 8),
+        maps=("pushoff", "foot"), max_switch_checks=16,
     )  # fmt: skip
 
 
@@ -460,7 +459,8 @@ def atlas_figures(summary: dict, out_dir: str | Path) -> list[str]:
             except Exception:  # a figure is not worth the report
                 _LOG.warning("atlas: could not draw the map %s", name, exc_info=True)
     for preset_name, stage in (summary.get("branches") or {}).items():
-        files = [b["file"] for b in (stage or {}).get("branches", []) if b.get("file")]
+        files = [(b.get("label", b["file"]), b["file"])
+                 for b in (stage or {}).get("branches", []) if b.get("file")]  # fmt: skip
         if not files:
             continue
         try:
@@ -471,10 +471,10 @@ def atlas_figures(summary: dict, out_dir: str | Path) -> list[str]:
             fig, axs = panels(None, nrows, ncols, figsize=(3.2 * ncols, 2.6 * nrows), dpi=110,
                               squeeze=False)  # fmt: skip
             flat = list(axs.reshape(-1))
-            for ax, f in zip(flat, files, strict=False):
+            for ax, (label, f) in zip(flat, files, strict=False):
                 draw_branch(atlas_dir / f, "max_modulus", ax=ax, maps=("frozen",), labels=False)
                 ax.axhline(1.0, color="0.5", lw=0.6)
-                ax.set_title(Path(f).stem.split("_", 3)[-1], fontsize=8)
+                ax.set_title(label, fontsize=8)
             for ax in flat[len(files) :]:
                 ax.set_axis_off()
             path = save_figure(fig, out / f"atlas_branches_{preset_name}.png")

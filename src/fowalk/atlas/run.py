@@ -412,11 +412,27 @@ def summarize(
 
 
 def switch_off_candidates(records: Sequence[AtlasRecord], limit: int) -> tuple[list[int], int]:
-    """Indices of the frozen-stable points to check, admissible ones first, each group in
-    increasing frozen max|λ|; at most ``limit``. Returns ``(indices, left_out)``."""
-    cand = [i for i, r in enumerate(records) if r.frozen_stable]
-    cand.sort(key=lambda i: (not records[i].admissible, records[i].frozen_max_modulus))
-    return cand[:limit], max(0, len(cand) - limit)
+    """Indices of the frozen-stable points to check, at most ``limit``; returns
+    ``(indices, left_out)``.
+
+    Admissible points first. Within each of the two, the points are grouped by where they
+    were found and their frozen reading (neighbouring points of one branch are nearly the
+    same gait), each group in increasing frozen max|λ|, and the groups are taken in turn:
+    the first point of every group, then the second, ... so that a small ``limit`` checks
+    every region found rather than one region many times.
+    """
+    order: list[int] = []
+    for adm in (True, False):
+        groups: dict[tuple[str, str], list[int]] = {}
+        for i, r in enumerate(records):
+            if r.frozen_stable and bool(r.admissible) is adm:
+                groups.setdefault((r.source, r.reading), []).append(i)
+        lists = sorted((sorted(g, key=lambda i: records[i].frozen_max_modulus)
+                        for g in groups.values()),
+                       key=lambda g: records[g[0]].frozen_max_modulus)  # fmt: skip
+        for k in range(max(map(len, lists), default=0)):
+            order += [g[k] for g in lists if k < len(g)]
+    return order[:limit], max(0, len(order) - limit)
 
 
 # --- the stages -------------------------------------------------------------------------
