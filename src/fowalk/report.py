@@ -513,7 +513,8 @@ def format_atlas_section(a: dict, mode: str) -> str:
     if a.get("status") == "failed":
         return "\n".join([*lines, f"The atlas failed: {a['message']}", ""])
     st = a["settings"]
-    maps = ", ".join(st["maps"]) or "none"
+    maps = (f"{', '.join(st['maps'])} at {st['map_n'][0]} x {st['map_n'][1]}" if st["maps"]
+            else "none")  # fmt: skip
     lines += [
         "Over the readings the paper leaves open (docs/model.md) and the open parameters "
         "within their a-priori bounds: is there an admissible 1.2 m/s gait of the ankle "
@@ -523,7 +524,7 @@ def format_atlas_section(a: dict, mode: str) -> str:
         "",
         f"Atlas computed ({mode} mode, settings `{st['name']}`): presets "
         f"{', '.join(st['presets'])}; branches up to {st['branch_max_points']} points; maps "
-        f"{maps} at {st['map_n'][0]} x {st['map_n'][1]}; search "
+        f"{maps}; search "
         f"{'on' if st['search'] else 'off'}; switch-off {st['switch_before_s']:g} s with "
         f"feedback, {st['switch_after_s']:g} s frozen; {a['elapsed_s']:.0f} s."
         + (" This is the coarse quick-mode atlas: fewer points, short horizons; the full "
@@ -552,10 +553,15 @@ def format_atlas_section(a: dict, mode: str) -> str:
 
 
 def _best_lines(a: dict) -> list[str]:
+    failing = a.get("failed_criteria") or {}
+    why = ""
+    if failing:
+        why = (" Admissibility criteria failed (number of gaits of " f"{a['gaits']}): "
+               + ", ".join(f"{c} {n}" for c, n in failing.items()) + ".")  # fmt: skip
     if a["min_frozen_max_modulus"] is None:
         lo = (a["distribution"].get("all_readings", {}).get("all") or {}).get("q00")
         return ["Best gait found: no admissible gait in the atlas; the smallest frozen "
-                f"max|λ| over all points is {_fmt(lo, '.4f')}.", ""]  # fmt: skip
+                f"max|λ| over all points is {_fmt(lo, '.4f')}.{why}", ""]  # fmt: skip
     p = a["argmin_point"]
     return [
         f"Best admissible gait found: frozen max|λ| {a['min_frozen_max_modulus']:.4f} "
@@ -564,6 +570,7 @@ def _best_lines(a: dict) -> list[str]:
         "",
         "    fowalk orbit --preset " + p["preset"] + "".join(f" --set {x}" for x in a["argmin"]),
         "",
+        *([why.strip(), ""] if why else []),
     ]
 
 
@@ -587,7 +594,16 @@ def _branch_lines(a: dict) -> list[str]:
     for preset_name, stage in (a.get("branches") or {}).items():
         if stage.get("status") != "ok":
             body.append(
-                [preset_name, "—", "—", "—", "—", "—", f"{stage['status']}: {stage['message']}"]
+                [
+                    preset_name,
+                    "—",
+                    "—",
+                    "—",
+                    "—",
+                    "—",
+                    "—",
+                    f"{stage['status']}: {stage['message']}",
+                ]
             )
             continue
         for b in stage.get("branches", []):
@@ -596,13 +612,19 @@ def _branch_lines(a: dict) -> list[str]:
                          _fmt(b.get("frozen_stable_fraction"), ".2f"),
                          _fmt(b.get("admissible_fraction"), ".2f"),
                          _fmt(b.get("both_fraction"), ".2f"),
+                         _fmt(b.get("reached"), ".4g"),
                          f"{end.get('status', b.get('status'))}: "
-                         f"{end.get('message') or b.get('message', '')}"])  # fmt: skip
+                         f"{_short(end.get('message') or b.get('message', ''))}"])  # fmt: skip
     if not body:
         return []
-    head = ["preset", "branch in", "points", "frozen-stable", "admissible", "both", "end"]
+    head = ["preset", "branch in", "points", "frozen-stable", "admissible", "both", "reached",
+            "end (full message in atlas/summary.json)"]  # fmt: skip
     return ["Branches from the preset's gait (fractions of the points):", "",
             tabulate(body, headers=head, tablefmt="github", disable_numparse=True), ""]  # fmt: skip
+
+
+def _short(text: str, n: int = 110) -> str:
+    return text if len(text) <= n else text[: n - 1] + "…"
 
 
 def _map_lines(a: dict) -> list[str]:

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from fowalk.atlas.admissible import CRITERIA
 from fowalk.atlas.maps import MAPS, STATUSES, MapFileError, run_map
 from fowalk.atlas.point import FROZEN_READINGS
 from fowalk.atlas.search import FULL_BUDGET, QUICK_BUDGET
@@ -170,6 +171,8 @@ class AtlasRecord:
     point : AtlasPoint, optional
         The evaluated gait, when the stage keeps it (branches, search): it seeds the
         switch-off check's gait; a map cell's gait is reached again from the preset.
+    failed : tuple of str
+        The admissibility criteria the gait fails.
     """
 
     source: str
@@ -180,6 +183,7 @@ class AtlasRecord:
     admissible: bool | None
     max_modulus: float = math.nan
     point: Any = field(default=None, compare=False, repr=False)
+    failed: tuple[str, ...] = ()
 
     @property
     def frozen_stable(self) -> bool:
@@ -213,6 +217,7 @@ class AtlasRecord:
             "frozen_max_modulus": _finite(self.frozen_max_modulus),
             "max_modulus": _finite(self.max_modulus),
             "admissible": self.admissible,
+            "failed": list(self.failed),
             "frozen_stable": self.frozen_stable,
         }
 
@@ -275,7 +280,9 @@ def _point_records(point: Any, source: str, readings: Sequence[str]) -> list[Atl
             continue
         out.append(AtlasRecord(source, point.preset, settings, r, float(np.max(np.abs(m))),
                                None if adm is None else bool(adm),
-                               float(point.max_modulus), point))  # fmt: skip
+                               float(point.max_modulus), point,
+                               () if point.admissibility is None
+                               else tuple(point.admissibility.failed)))  # fmt: skip
     return out
 
 
@@ -289,14 +296,17 @@ def _map_records(ds: Any, name: str, preset_name: str, free: str) -> list[AtlasR
     fv = ds["free_value"].transpose(fy, fx).values
     xs, ys = ds[fx].values, ds[fy].values
     readings = [str(r) for r in ds["frozen_reading"].values]
+    crit = {c: ds[f"ok_{c}"].transpose(fy, fx).values for c in CRITERIA if f"ok_{c}" in ds}
     out = []
     for j, i in zip(*np.nonzero(ok), strict=True):
         settings = tuple(sorted(((fx, float(xs[i])), (fy, float(ys[j])), (free, float(fv[j, i])))))
         a = None if adm[j, i] < 0 else bool(adm[j, i])
+        failed = tuple(c for c, v in crit.items() if v[j, i] == 0)
         for k, r in enumerate(readings):
             if math.isfinite(fm[j, i, k]):
                 out.append(AtlasRecord(f"map:{name}", preset_name, settings, r,
-                                       float(fm[j, i, k]), a, float(mm[j, i])))  # fmt: skip
+                                       float(fm[j, i, k]), a, float(mm[j, i]), None,
+                                       failed))  # fmt: skip
     return out
 
 
@@ -367,7 +377,8 @@ def summarize(
         (True iff some admissible frozen-stable point passes the switch-off check; None
         when none passed but some admissible frozen-stable points were not checked),
         ``claim_message``, ``min_frozen_max_modulus`` (over admissible points, None if
-        there are none), ``argmin`` (its ``--set`` pairs), ``argmin_point``, ``region``,
+        there are none), ``argmin`` (its ``--set`` pairs), ``argmin_point``,
+        ``failed_criteria`` (criterion -> number of gaits failing it), ``region``,
         ``distribution``.
     """
     checks = dict(checks or {})
@@ -391,7 +402,8 @@ def summarize(
         holds, why = False, (f"no admissible point is frozen-stable ({len(adm)} admissible, "
                              f"{len(stable)} frozen-stable of {len(records)} points)")  # fmt: skip
     best = min(adm, key=lambda i: records[i].frozen_max_modulus, default=None)
-    gaits = {(r.source, r.preset, r.settings) for r in records}
+    gaits = {(r.source, r.preset, r.settings): r for r in records}
+    failing = {c: sum(c in r.failed for r in gaits.values()) for c in CRITERIA}
     return {
         "points": len(records),
         "gaits": len(gaits),
@@ -406,6 +418,7 @@ def summarize(
         "min_frozen_max_modulus": None if best is None else records[best].frozen_max_modulus,
         "argmin": None if best is None else records[best].set_pairs(),
         "argmin_point": None if best is None else records[best].to_dict(),
+        "failed_criteria": {c: n for c, n in failing.items() if n},
         "region": _region(records),
         "distribution": _distribution(records),
     }
