@@ -113,7 +113,8 @@ JSON_KEYS = (
     "claim_holds", "claim_message", "points", "gaits", "admissible_points",
     "frozen_stable_points", "admissible_frozen_stable_points", "switch_off_checked_points",
     "switch_off_passed_points", "unchecked_admissible_frozen_stable_points",
-    "min_frozen_max_modulus", "argmin", "region", "distribution", "stages", "settings",
+    "min_frozen_max_modulus", "argmin", "failed_criteria", "region", "distribution", "stages",
+    "settings",
     "figures", "out", "elapsed_s",
 )  # fmt: skip
 
@@ -147,6 +148,9 @@ def _print(s: dict, out: str) -> None:
         f"  best admissible    frozen max|λ| {fmt(s['min_frozen_max_modulus'], '.4f')}"
         + (f" at --set {' --set '.join(s['argmin'])}" if s["argmin"] else "")
     )
+    if s.get("failed_criteria"):
+        failing = ", ".join(f"{c} ({n} gaits)" for c, n in s["failed_criteria"].items())
+        print(f"  failed criteria    {failing}")
     for name, by_preset in ((k, s[k]) for k in ("branches", "maps", "search", "switch_off",
                                                   "sensitivities")):  # fmt: skip
         items = by_preset.items() if name != "switch_off" else [("", by_preset)]
