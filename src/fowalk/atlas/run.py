@@ -128,20 +128,20 @@ class AtlasSettings:
 
     @classmethod
     def quick(cls) -> AtlasSettings:
-        """A coarse atlas for CI and the notebook: the blends' branches only, one 6 x 6
-        map, short switch-off horizons and a small search budget."""
+        """A coarse atlas for CI and the notebook: the blends' branches only, one 4 x 4
+        map, short switch-off horizons, four checks and a small search budget."""
         return cls(
             name="quick",
             branch_parameters=(),
-            branch_max_points=12,
+            branch_max_points=40,
             maps=("pushoff",),
-            map_n=(6, 6),
+            map_n=(4, 4),
             search_popsize=QUICK_BUDGET["popsize"],
             search_maxiter=QUICK_BUDGET["maxiter"],
             sensitivity_fields=("foot_length_m", "pushoff_angle_deg", "ka_ss_Nmprad"),
             switch_before_s=8.0,
             switch_after_s=12.0,
-            max_switch_checks=8,
+            max_switch_checks=4,
         )
 
     def to_dict(self) -> dict:
