@@ -46,6 +46,9 @@ __all__ = ["AtlasBranch", "BranchStatus", "branch_targets", "reading_branch", "r
 
 #: Default number of points per branch.
 MAX_POINTS = 80
+#: A step of a branch covers at most this fraction of its interval, or the engine's own
+#: ``ds_max`` if that is larger (:func:`reading_branch`).
+STEPS_PER_INTERVAL = 50
 
 _ERRORS = (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError, NotImplementedError)
 
@@ -208,14 +211,31 @@ class _Charted(GaitProblem):
     def evaluate(self, x, p, *, jacobian: bool = True, stability: bool = True):
         ev = super().evaluate(x, p, jacobian=jacobian, stability=stability)
         if stability and ev.ok:
-            chart = {"name": self._sec_name, "options": dict(self._sec_opts)}
-            self._charts[(float(p), np.asarray(x, dtype=float).tobytes())] = chart
-            self._charts.setdefault(float(p), chart)
+            self._charts[(float(p), np.asarray(x, dtype=float).tobytes())] = self
+            self._charts.setdefault(float(p), self)
         return ev
 
-    def chart(self, x, p) -> dict:
+    def chart(self, x, p) -> _Charted:
+        """The problem (chart) the point ``(x, p)`` was evaluated on."""
         key = (float(p), np.asarray(x, dtype=float).tobytes())
-        return self._charts.get(key) or self._charts.get(float(p)) or {}
+        return self._charts.get(key) or self._charts.get(float(p)) or self
+
+
+def _other_frozen(q: GaitProblem, x, p, readings, own: str) -> dict[str, np.ndarray]:
+    """Frozen multipliers of the other ``readings`` at the orbit ``(x, p)`` of chart ``q``:
+    only the frozen map changes (the reading is not read with the feedback on)."""
+    out = {}
+    prm = q.params_at(p, x)
+    z, sec = q.z_of(x), q._section(prm)
+    for r in readings:
+        if r == own:
+            continue
+        extra = {} if r == "com" else {"fp_frozen_blend": 0.0}  # it blends com only
+        A = q._frozen(z, dataclasses.replace(prm, fp_frozen_reading=r, **extra), sec)
+        if A is not None:
+            lam = np.linalg.eigvals(A).astype(complex)
+            out[r] = lam[np.argsort(-np.abs(lam), kind="stable")]
+    return out
 
 
 def branch_targets(params) -> list[tuple[str, float, str]]:
@@ -235,8 +255,13 @@ def branch_targets(params) -> list[tuple[str, float, str]]:
     return out
 
 
-def _point(base, preset: str, free: str, prob: _Charted, bp, reading: str) -> AtlasPoint:
+def _point(base, preset: str, free: str, prob: _Charted, bp, reading: str,
+           readings: tuple[str, ...]) -> AtlasPoint:  # fmt: skip
     prm = prob.params_at(bp.p, bp.x)
+    q = prob.chart(bp.x, bp.p)
+    frozen = {reading: bp.frozen_multipliers} if bp.frozen_multipliers.size else {}
+    if frozen and readings:
+        frozen.update(_other_frozen(q, bp.x, bp.p, readings, reading))
     changed = {f.name: getattr(prm, f.name) for f in dataclasses.fields(prm)
                if f.name != free and getattr(prm, f.name) != getattr(base, f.name)}  # fmt: skip
     period = float(bp.outputs.get("period_s", math.nan))
@@ -246,11 +271,11 @@ def _point(base, preset: str, free: str, prob: _Charted, bp, reading: str) -> At
         message=f"branch point at {prob.param} = {bp.p:.10g}", free=free,
         free_value=float(bp.x[-1]), speed_mps=speed, period_s=period,
         x=np.array(bp.x, dtype=float), names=tuple(bp.names), multipliers=bp.multipliers,
-        frozen_multipliers=({reading: bp.frozen_multipliers} if bp.frozen_multipliers.size
-                            else {}),
+        frozen_multipliers=frozen,
         admissibility=admissibility(prm, bp.monitors, period),
         human=human_measures(prm, bp.monitors, period, speed), monitors=dict(bp.monitors),
-        frozen_reading=reading, section=prob.chart(bp.x, bp.p),
+        frozen_reading=reading,
+        section={"name": q.section.name, "options": dict(q.section.options)},
     )  # fmt: skip
 
 
@@ -264,6 +289,7 @@ def reading_branch(
     free: str = "fp_offset_m",
     max_points: int = MAX_POINTS,
     engine: str = "fast",
+    frozen_readings: tuple[str, ...] = (),
     start: tuple | None = None,
     params=None,
 ) -> AtlasBranch:
@@ -279,7 +305,7 @@ def reading_branch(
         The other end of the interval.
     kind : str
         Recorded (``"blend"``, ``"open_parameter"``).
-    speed, free, max_points, engine
+    speed, free, max_points, engine, frozen_readings
         As for :func:`reading_branches`.
     start : (Section, ndarray), optional
         The preset gait's section and state there (a guess: the start is solved again at
@@ -296,7 +322,7 @@ def reading_branch(
     p_from = float(getattr(base, field_name, math.nan))
     head = dict(field=field_name, p_from=p_from, p_to=float(p_to), kind=kind, preset=preset,
                 free=free, speed_mps=float(speed))  # fmt: skip
-    reading = str(getattr(base, "fp_frozen_reading", ""))
+    reading = str(getattr(base, "fp_frozen_reading", "frozen"))  # as AtlasPoint names it
     try:
         section, z = start if start is not None else guess_section(base, None, engine=engine)
         probe = GaitProblem(base, field_name, section=section, free=free, speed=speed,
@@ -315,14 +341,24 @@ def reading_branch(
                            **head)  # fmt: skip
     prob.__class__ = _Charted  # the same object, which now also notes its sections
     prob._charts = {}
+    # The arclength is in p / param_scale, and param_scale is 1 % of the range for a
+    # parameter at 0 (a blend): at the engine's ds_max = 0.2 such a branch moves 0.002 per
+    # step, 500 points to its end. Where the gait barely changes, let a step cover up to
+    # 1/50 of the interval instead (the corrector still shortens it where the gait bends).
+    ds_max = max(0.2, abs(p_to - p0) / (STEPS_PER_INTERVAL * prob.param_scale))
     try:
         br = continue_branch(prob, x0, p0, p_range=(min(p0, p_to), max(p0, p_to)),
-                             direction=1 if p_to > p0 else -1,
-                             max_points=int(max_points))  # fmt: skip
+                             direction=1 if p_to > p0 else -1, ds=0.1 * ds_max,
+                             ds_max=ds_max, max_points=int(max_points))  # fmt: skip
     except _ERRORS as exc:
         return AtlasBranch(status=BranchStatus.FAILED, message=f"{type(exc).__name__}: {exc}",
                            **head)  # fmt: skip
-    pts = tuple(_point(base, preset, free, prob, q, reading) for q in br.points)
+    try:
+        pts = tuple(_point(base, preset, free, prob, q, reading, tuple(frozen_readings))
+                    for q in br.points)  # fmt: skip
+    except _ERRORS as exc:  # a frozen map of another reading that cannot be computed
+        return AtlasBranch(status=BranchStatus.FAILED, message=f"{type(exc).__name__}: {exc}",
+                           branch=br, **head)  # fmt: skip
     msg = f"{br.end.value}: {br.end_message}"
     return AtlasBranch(status=BranchStatus.OK, message=msg, points=pts, branch=br, **head)
 
@@ -335,6 +371,7 @@ def reading_branches(
     free: str = "fp_offset_m",
     max_points: int = MAX_POINTS,
     engine: str = "fast",
+    frozen_readings: tuple[str, ...] = (),
 ) -> list[AtlasBranch]:
     """The atlas's one-parameter branches from the gait of ``preset`` (module doc).
 
@@ -352,6 +389,10 @@ def reading_branches(
     max_points : int
         Points per branch.
     engine : {"fast", "reference"}
+    frozen_readings : tuple of str
+        Other ``fp_frozen_reading`` values whose frozen multipliers are also computed at
+        every point (the same orbit, only the frozen map changes; about two frozen
+        Jacobians more per point each). By default only the gait's own reading.
 
     Returns
     -------
@@ -393,5 +434,6 @@ def reading_branches(
                             BranchStatus.NO_START, f"no gait of preset {preset!r}: {exc}")
                 for f, to, k in chosen]  # fmt: skip
     return [reading_branch(preset, f, to, kind=k, speed=speed, free=free,
-                           max_points=max_points, engine=engine, start=start, params=base)
+                           max_points=max_points, engine=engine,
+                           frozen_readings=frozen_readings, start=start, params=base)
             for f, to, k in chosen]  # fmt: skip

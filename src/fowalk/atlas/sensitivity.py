@@ -117,7 +117,8 @@ class Sensitivity:
     rank : int or None
         1 for the largest ``|scaled|`` among the records of one call (None if not ranked).
     frozen_reading : str
-        Whose frozen map (the gait's ``fp_frozen_reading``; empty for a model without).
+        Whose frozen map (the gait's ``fp_frozen_reading``; ``"frozen"`` for a model
+        without readings).
     status : SensitivityStatus
     message : str
     """
@@ -301,6 +302,10 @@ def sensitivity_of(
     # multiplier may overtake the dominant one, where max|lambda| has a kink
     if gap < 8 * step * abs(fd):
         msg += f"; the dominant multiplier is within {gap:.3g} of the next: max|lambda| may kink"
+    if err >= abs(eig):
+        msg += f"; not resolved: the error bound {err:.3g} is not below |eig| (zero within it)"
+    elif err > 0.1 * abs(eig):
+        msg += f"; resolved only to {100 * err / abs(eig):.0f} % (the error bound over |eig|)"
     return out(SensitivityStatus.OK, msg, lam, gap, eig, fd, err)
 
 
@@ -407,39 +412,39 @@ def sensitivities(
     rel = DEFAULT_STEP if h is None else float(h)
     if not (math.isfinite(rel) and 0 < rel < 0.1):
         raise ParameterError(f"h = {h!r} is not valid; valid range (0, 0.1)")
-    reading = str(getattr(base_params, "fp_frozen_reading", ""))
-    out = []
+    reading = str(getattr(base_params, "fp_frozen_reading", "frozen"))
+    if not fields:
+        return ()
     try:
-        if not fields:
-            return ()
         prm, section, xb, names = _base(point_or_params, free, speed, fields[0], engine)
+        base_fail = None
     except _Fail as f:
         base_fail = f
     except _ERRORS as exc:
         base_fail = _Fail(SensitivityStatus.FAILED, f"{type(exc).__name__}: {exc}")
-    else:
-        base_fail = None
+    out = []
     for name in fields:
         width = widths.get(name, math.nan)
         p0 = float(getattr(base_params, name))
-        scale = width if math.isfinite(width) else max(abs(p0), 1e-2)
-        step = rel * scale
+        step = rel * (width if math.isfinite(width) else max(abs(p0), 1e-2))
+
+        def failed(status: SensitivityStatus, message: str, name=name, p0=p0, step=step,
+                   width=width) -> Sensitivity:  # fmt: skip
+            nan = math.nan
+            return Sensitivity(name, p0, step, "", complex(nan), nan, nan, nan, nan, width, nan,
+                               None, reading, status, message)  # fmt: skip
+
         if base_fail is not None:
-            out.append(Sensitivity(name, p0, step, "", complex(math.nan), math.nan, math.nan,
-                                   math.nan, math.nan, width, math.nan, None, reading,
-                                   base_fail.status, base_fail.message))  # fmt: skip
+            out.append(failed(base_fail.status, base_fail.message))
             continue
         try:
             prob = GaitProblem(prm, name, section=section, free=free, speed=speed,
                                engine=engine, rechart=False, monitors=False)  # fmt: skip
-        except (ParameterError, ValueError) as exc:
-            out.append(Sensitivity(name, p0, step, "", complex(math.nan), math.nan, math.nan,
-                                   math.nan, math.nan, width, math.nan, None, reading,
-                                   SensitivityStatus.FAILED, str(exc)))  # fmt: skip
-            continue
-        x0 = _onto(prob.names, names, xb)
-        out.append(sensitivity_of(prob, x0, p0, step, bounds=ranges[name], width=width,
-                                  frozen_reading=reading))  # fmt: skip
+            x0 = _onto(prob.names, names, xb)
+            out.append(sensitivity_of(prob, x0, p0, step, bounds=ranges[name], width=width,
+                                      frozen_reading=reading))  # fmt: skip
+        except (ParameterError, ValueError) as exc:  # e.g. no room for the stencil
+            out.append(failed(SensitivityStatus.FAILED, str(exc)))
     ranked = sorted((s for s in out if s.ok and math.isfinite(s.scaled)),
                     key=lambda s: -abs(s.scaled))  # fmt: skip
     rank = {s.field: i + 1 for i, s in enumerate(ranked)}
