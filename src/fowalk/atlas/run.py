@@ -86,6 +86,7 @@ class AtlasSettings:
     map_n : tuple of int
         Cells per map axis ``(nx, ny)``.
     search_popsize, search_maxiter : int
+    search_max_evaluations : int or None
         Budget of the differential evolution per combination of readings
         (:data:`fowalk.atlas.search.FULL_BUDGET`; quick:
         :data:`~fowalk.atlas.search.QUICK_BUDGET`).
@@ -113,6 +114,7 @@ class AtlasSettings:
     map_n: tuple[int, int] = (64, 64)
     search_popsize: int = FULL_BUDGET["popsize"]
     search_maxiter: int = FULL_BUDGET["maxiter"]
+    search_max_evaluations: int | None = FULL_BUDGET["max_evaluations"]
     sensitivity_fields: tuple[str, ...] | None = None
     switch_before_s: float = 30.0
     switch_after_s: float = 60.0
@@ -138,6 +140,7 @@ class AtlasSettings:
             map_n=(4, 4),
             search_popsize=QUICK_BUDGET["popsize"],
             search_maxiter=QUICK_BUDGET["maxiter"],
+            search_max_evaluations=QUICK_BUDGET["max_evaluations"],
             sensitivity_fields=("foot_length_m", "pushoff_angle_deg", "ka_ss_Nmprad"),
             switch_before_s=8.0,
             switch_after_s=12.0,
@@ -559,7 +562,9 @@ def _search(run: _Run, preset_name: str) -> dict:
         chosen = tuple(r for r in _readings(preset_name) if r.name in run.readings)
         kw["combinations"] = combinations(chosen, orbit_changing_only=True)
     results = search_all(preset_name, popsize=s.search_popsize, maxiter=s.search_maxiter,
-                         backend=run.backend, scheduler=run.scheduler, **kw)  # fmt: skip
+                         max_evaluations=s.search_max_evaluations, speed=s.speed_mps,
+                         free=s.free, engine=s.engine, backend=run.backend,
+                         scheduler=run.scheduler, **kw)  # fmt: skip
     if isinstance(results, Mapping):
         results = list(results.values())
     out = []
@@ -800,8 +805,9 @@ def check_request(
         "map_n": (min(settings.map_n), 2),
         "max_switch_checks": (settings.max_switch_checks, 0),
     }
-    for name in ("branch_max_points", "search_popsize", "search_maxiter"):
+    for name in ("branch_max_points", "search_popsize"):
         counts[name] = (getattr(settings, name), 1)
+    counts["search_maxiter"] = (settings.search_maxiter, 0)  # 0: the initial population only
     for name, (v, lo) in counts.items():
         if not (isinstance(v, int | np.integer) and v >= lo):
             raise ParameterError(f"{name} = {v!r} is not valid; valid: an integer >= {lo}")
