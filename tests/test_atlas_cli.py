@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from fowalk.atlas.run import AtlasRecord, summarize, switch_off_candidates
@@ -117,3 +118,40 @@ def test_json_keys_for_a_model_without_readings(capsys, tmp_path):
     assert s["stages"]["switch_off"]["all"]["status"] == "skipped"
     full = json.loads((tmp_path / "summary.json").read_text())
     assert full["settings"]["name"] == "quick" and full["records"] == []
+
+
+@pytest.mark.slow  # a branch of 40 points, four switch-off checks, one homotopy
+def test_atlas_on_the_ankle_blend(capsys, tmp_path):
+    from fowalk.atlas.point import evaluate_point
+
+    argv = ["atlas", "--quick", "--readings", "ankle", "--open", "none", "--maps", "none",
+            "--sensitivities", "none", "--out", str(tmp_path), "--json"]  # fmt: skip
+    assert main(argv) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["stages"]["branches"]["case2"]["status"] == "ok"
+    full = json.loads((tmp_path / "summary.json").read_text())
+    recs = full["records"]
+    assert len(recs) == s["points"] > 0
+    assert s["frozen_stable_points"] == sum(r["frozen_stable"] for r in recs)
+    assert s["admissible_points"] == sum(bool(r["admissible"]) for r in recs)
+    checked = full["switch_off"].get("points", [])
+    assert len(checked) == s["switch_off_checked_points"]
+    assert all(r["frozen_stable"] for r in checked)  # only frozen-stable points are checked
+    assert all(r["check"]["status"] for r in checked)  # each check an outcome
+    # a point's --set pairs reach the same gait by another path (the homotopy from the
+    # preset, not the continuation along the blend): the frozen max|λ| agrees within the
+    # finite-difference Jacobians' error (1e-6 between methods at case 2's gait,
+    # tests/test_report.py), 1e-5 allowing another section chart
+    from fowalk.model.params import parse_set, with_overrides
+    from fowalk.model.registry import preset
+
+    # a point inside the branch (its far end is a grazing, which a homotopy need not reach)
+    def blend(r):  # the preset's own gait sets no blend: 0
+        return next((float(x.split("=")[1]) for x in r["set"] if "neutral_blend=" in x), 0.0)
+
+    r = min((r for r in recs if r["reading"] == "com"), key=lambda r: abs(blend(r) - 0.02))
+    params = with_overrides(preset("case2"), parse_set(r["set"]))
+    pt = evaluate_point(params, preset="case2")
+    assert pt.ok, pt.message
+    lam = pt.frozen_multipliers[r["reading"]]
+    assert abs(float(np.max(np.abs(lam))) - r["frozen_max_modulus"]) < 1e-5

@@ -86,6 +86,7 @@ class AtlasSettings:
     map_n : tuple of int
         Cells per map axis ``(nx, ny)``.
     search_popsize, search_maxiter : int
+        Population size factor and generations of the differential evolution.
     search_max_evaluations : int or None
         Budget of the differential evolution per combination of readings
         (:data:`fowalk.atlas.search.FULL_BUDGET`; quick:
