@@ -81,6 +81,9 @@ class AtlasSettings:
         their bounds); ``None``: all of them, ``()``: none.
     branch_max_points : int
         Largest number of points of each branch.
+    branch_frozen_readings : tuple of str
+        The frozen-placement readings whose frozen map every branch point also evaluates
+        (its own, the preset's, always); ``()``: the own one only.
     maps : tuple of str
         Names in :data:`fowalk.atlas.maps.MAPS`.
     map_n : tuple of int
@@ -111,6 +114,7 @@ class AtlasSettings:
     branch_readings: tuple[str, ...] | None = None
     branch_parameters: tuple[str, ...] | None = None
     branch_max_points: int = 60
+    branch_frozen_readings: tuple[str, ...] = FROZEN_READINGS
     maps: tuple[str, ...] = ("pushoff", "foot", "ankle_blend", "timing")
     map_n: tuple[int, int] = (64, 64)
     search_popsize: int = FULL_BUDGET["popsize"]
@@ -501,7 +505,8 @@ def _branches(run: _Run, preset_name: str) -> dict:
     from fowalk.atlas.branches import reading_branches
 
     found = reading_branches(preset_name, targets=targets, speed=s.speed_mps, free=s.free,
-                             max_points=s.branch_max_points, engine=s.engine)  # fmt: skip
+                             max_points=s.branch_max_points, engine=s.engine,
+                             frozen_readings=s.branch_frozen_readings)  # fmt: skip
     out = []
     for k, ab in enumerate(found):
         d = ab.to_dict()
