@@ -556,7 +556,26 @@ def _from_preset(ctx: _Context) -> AtlasPoint:
     if not cont:  # the start's own gait at the imposed speed (design_gait)
         x, names, sec = ctx.homotopy(start, {}, section, z0, section.names)
         return ctx.finish(sec, x, names, how)
-    return ctx.reach(start, cont, section, z0, section.names, how)
+    try:
+        return ctx.reach(start, cont, section, z0, section.names, how)
+    except _Fail as first:
+        return _by_walking(ctx, first)
+
+
+def _by_walking(ctx: _Context, first: _Fail) -> AtlasPoint:
+    """The target's gait found by walking at the target itself (the start a discrete
+    change gets), its speed then restored along the free field: the route past an
+    event-sequence change that the homotopy from the preset does not cross (a grazing
+    of the heel force ends the blends' homotopies from case 2). ``first``: why the
+    homotopy failed, kept in the message."""
+    try:
+        section, z0 = guess_section(ctx.params, None, engine=ctx.engine)
+    except RuntimeError as exc:
+        raise _Fail(first.status, f"{first.message}; walking at the parameters: {exc}") from None
+    try:
+        return ctx.reach(ctx.params, {}, section, z0, section.names, "by walking at the parameters")
+    except _Fail as f:
+        raise _Fail(f.status, f"{first.message}; walking at the parameters: {f.message}") from None
 
 
 def _from_seed(ctx: _Context, seed: AtlasPoint, *, homotopy: bool = True) -> AtlasPoint:

@@ -72,7 +72,10 @@ class AtlasSettings:
     name : str
         A label (``"quick"``, ``"full"``, ``"report"``, ...).
     presets : tuple of str
-        The presets whose gait the atlas starts from.
+        The presets whose gait the branches and the sensitivities start from.
+    map_presets : tuple of str
+        The presets whose gait the maps and the search start from (a subset of
+        ``presets``: each map and search costs many times a branch).
     branch_readings : tuple of str or None
         Readings (``Reading.name``) whose blend gets a branch; ``None``: every reading with
         a blend.
@@ -110,7 +113,8 @@ class AtlasSettings:
     """
 
     name: str = "full"
-    presets: tuple[str, ...] = ("case2",)
+    presets: tuple[str, ...] = ("case1", "case2", "case3")
+    map_presets: tuple[str, ...] = ("case2",)
     branch_readings: tuple[str, ...] | None = None
     branch_parameters: tuple[str, ...] | None = None
     branch_max_points: int = 60
@@ -139,6 +143,7 @@ class AtlasSettings:
         map, short switch-off horizons, four checks and a small search budget."""
         return cls(
             name="quick",
+            presets=("case2",),
             branch_parameters=(),
             branch_max_points=40,
             maps=("pushoff",),
@@ -743,14 +748,18 @@ def run_atlas(
     stages: dict[str, Any] = {k: {} for k in STAGES}
     for name in settings.presets:
         # the maps first: a map file of other settings is refused before the long stages
-        stages["maps"][name] = _stage(f"maps of {name}", lambda n=name: _maps(run, n), progress,
-                                      (MapFileError,))  # fmt: skip
+        mapped = name in settings.map_presets
+        stages["maps"][name] = (
+            _stage(f"maps of {name}", lambda n=name: _maps(run, n), progress, (MapFileError,))
+            if mapped else _skipped("maps only from map_presets")
+        )  # fmt: skip
         stages["branches"][name] = _stage(
             f"branches of {name}", lambda n=name: _branches(run, n), progress
         )
         stages["search"][name] = (
             _stage(f"search from {name}", lambda n=name: _search(run, n), progress)
-            if search else _skipped("not requested (--search)")
+            if search and mapped else _skipped("not requested (--search)" if not search
+                                               else "search only from map_presets")
         )  # fmt: skip
     checks: dict[int, dict] = {}
     stages["switch_off"] = _stage("switch-off checks", lambda: _switch_off(run, checks), progress)
@@ -794,6 +803,10 @@ def check_request(
 
     for p in settings.presets:
         preset(p)  # an unknown preset: ParameterError naming the valid ones
+    for p in settings.map_presets:
+        if p not in settings.presets:
+            raise ParameterError(f"map_presets: preset {p!r} is not valid; valid: one of "
+                                 f"presets ({', '.join(settings.presets)})")  # fmt: skip
     valid = sorted({r.name for p in settings.presets for r in _readings(p)})
     for name, given in (("readings", readings), ("branch_readings", settings.branch_readings)):
         for r in given or ():

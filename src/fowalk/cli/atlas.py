@@ -46,7 +46,7 @@ def settings_from_args(args: argparse.Namespace):
     s = AtlasSettings.quick() if args.quick else AtlasSettings.full()
     changes: dict[str, Any] = {}
     if args.preset:
-        changes["presets"] = (args.preset,)
+        changes["presets"] = changes["map_presets"] = (args.preset,)
     if args.n is not None:
         changes["map_n"] = (args.n, args.n)
     if args.max_points is not None:
@@ -170,7 +170,9 @@ def add_parsers(sub) -> None:
                     help="a coarse atlas (the blends' branches, one small map, short "
                     "switch-off horizons)")  # fmt: skip
     sp.add_argument("--preset", default=None, metavar="NAME",
-                    help="the preset whose gait the atlas starts from (default case2)")  # fmt: skip
+                    help="the one preset whose gait the atlas starts from (default: "
+                    "branches and sensitivities from case1-3, maps and search from "
+                    "case2)")  # fmt: skip
     sp.add_argument("--readings", default=None, metavar="NAME[,NAME...]|none",
                     help="readings whose blends get a branch and whose options the search "
                     "combines (default: all; fowalk params lists the reading fields)")  # fmt: skip
