@@ -49,6 +49,10 @@ def valid_params(draw, model: str) -> WalkerParams:
     )
     if v["ankle_reading"] == "touchdown-neutral":  # that reading is the blend 1 itself
         v["ankle_neutral_blend"] = 0.0
+    if v["fp_frozen_reading"] != "com":  # the blend runs from com to stance-foot
+        v["fp_frozen_blend"] = 0.0
+    if v["fp_velocity_reading"] != "instantaneous":  # the blend runs from instantaneous
+        v["fp_velocity_blend"] = 0.0
     leg = v["leg_length_m"]
     hi = min(0.9, leg)
     v["retraction_m"] = draw(_field_values("retraction_m", max_value=hi, exclude_max=hi == leg))

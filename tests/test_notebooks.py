@@ -41,6 +41,8 @@ EXPECTED = {
     "04_floquet_spectra.ipynb": ["floquet_spectra.png"],
     "05_basins.ipynb": ["basin_case2_fpon.png", "basin_case2_fpoff.png"],
     "06_switch_off.ipynb": ["fig11_switch_off_case2.png", "fig11_switch_off_point-foot.png"],
+    "07_continuation.ipynb": ["continuation_simplest_walker.png", "continuation_case2.png"],
+    "08_claim_atlas.ipynb": ["atlas_map_case2_pushoff.png", "atlas_branches_case2.png"],
 }
 
 
