@@ -415,7 +415,7 @@ def report_atlas_settings(quick: bool):
     if quick:
         return dataclasses.replace(AtlasSettings.quick(), name="report-quick")
     return dataclasses.replace(
-        AtlasSettings.full(), name="report", branch_max_points=30, map_n=(8, 8),
+        AtlasSettings.full(), name="report", map_n=(8, 8),
         maps=("pushoff", "foot"), max_switch_checks=16,
     )  # fmt: skip
 
@@ -443,7 +443,7 @@ def atlas_figures(summary: dict, out_dir: str | Path) -> list[str]:
     frozen-placement reading) and the branches (frozen max|λ| along each). Returns the
     file names. The data files are read from ``out_dir`` / the atlas folder the summary
     names; a figure that cannot be drawn is left out (logged)."""
-    from fowalk.viz.common import panels, save_figure
+    from fowalk.viz.atlas import plot_atlas_branches, plot_atlas_map_panels
 
     out = Path(out_dir)
     atlas_dir = Path(summary.get("out") or out)
@@ -453,9 +453,8 @@ def atlas_figures(summary: dict, out_dir: str | Path) -> list[str]:
             if m.get("status") != "ok" or not m.get("file"):
                 continue
             try:
-                names.append(
-                    _map_figure(atlas_dir / m["file"], out / f"atlas_map_{preset_name}_{name}.png")
-                )
+                png = out / f"atlas_map_{preset_name}_{name}.png"
+                names.append(plot_atlas_map_panels(atlas_dir / m["file"], png).name)
             except Exception:  # a figure is not worth the report
                 _LOG.warning("atlas: could not draw the map %s", name, exc_info=True)
     for preset_name, stage in (summary.get("branches") or {}).items():
@@ -464,41 +463,12 @@ def atlas_figures(summary: dict, out_dir: str | Path) -> list[str]:
         if not files:
             continue
         try:
-            from fowalk.viz.branches import draw_branch
-
-            ncols = min(4, len(files))
-            nrows = -(-len(files) // ncols)
-            fig, axs = panels(None, nrows, ncols, figsize=(3.2 * ncols, 2.6 * nrows), dpi=110,
-                              squeeze=False)  # fmt: skip
-            flat = list(axs.reshape(-1))
-            for ax, (label, f) in zip(flat, files, strict=False):
-                draw_branch(atlas_dir / f, "max_modulus", ax=ax, maps=("frozen",), labels=False)
-                ax.axhline(1.0, color="0.5", lw=0.6)
-                ax.set_title(label, fontsize=8)
-            for ax in flat[len(files) :]:
-                ax.set_axis_off()
-            path = save_figure(fig, out / f"atlas_branches_{preset_name}.png")
-            names.append(path.name)
+            png = out / f"atlas_branches_{preset_name}.png"
+            names.append(plot_atlas_branches([(label, atlas_dir / f) for label, f in files],
+                                             png).name)  # fmt: skip
         except Exception:
             _LOG.warning("atlas: could not draw the branches of %s", preset_name, exc_info=True)
     return names
-
-
-def _map_figure(path: Path, png: Path) -> str:
-    from fowalk.atlas.maps import read_map
-    from fowalk.viz.atlas import draw_atlas_map
-    from fowalk.viz.common import panels, save_figure
-
-    ds = read_map(path)
-    readings = [str(r) for r in ds["frozen_reading"].values]
-    fig, axs = panels(None, 1, len(readings), figsize=(5.0 * len(readings), 4.0), dpi=110,
-                      squeeze=False)  # fmt: skip
-    for ax, r in zip(axs[0], readings, strict=True):
-        draw_atlas_map(ds, ax=ax, reading=r)
-        ax.set_title(f"frozen placement: {r}", fontsize=9)
-    fig.suptitle(f"{ds.attrs.get('preset', '')}: {ds.attrs['x_field']} x {ds.attrs['y_field']}",
-                 fontsize=10)  # fmt: skip
-    return save_figure(fig, png).name
 
 
 def _verdict_text(holds: bool | None) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -12,7 +13,7 @@ from fowalk.viz.common import panels, save_figure
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-__all__ = ["draw_atlas_map", "plot_atlas_map"]
+__all__ = ["draw_atlas_map", "plot_atlas_branches", "plot_atlas_map", "plot_atlas_map_panels"]
 
 _OK = 0  # fowalk.atlas.maps.STATUSES.index("ok")
 
@@ -101,3 +102,39 @@ def draw_atlas_map(ds_or_path: Any, *, ax: Axes | None = None, reading: str = "c
 def plot_atlas_map(ds_or_path: Any, out: str | Path, *, reading: str = "com") -> Path:
     """:func:`draw_atlas_map` saved as a PNG (120 dpi) to ``out``; returns the path."""
     return save_figure(draw_atlas_map(ds_or_path, reading=reading), out)
+
+
+def plot_atlas_map_panels(ds_or_path: Any, out: str | Path) -> Path:
+    """One :func:`draw_atlas_map` panel per frozen-placement reading of a map, saved as a
+    PNG to ``out``; returns the path."""
+    from fowalk.atlas.maps import read_map
+
+    ds = ds_or_path if hasattr(ds_or_path, "attrs") else read_map(ds_or_path)
+    readings = [str(r) for r in ds["frozen_reading"].values]
+    fig, axs = panels(None, 1, len(readings), figsize=(5.0 * len(readings), 4.0), dpi=110,
+                      squeeze=False)  # fmt: skip
+    for ax, r in zip(axs[0], readings, strict=True):
+        draw_atlas_map(ds, ax=ax, reading=r)
+        ax.set_title(f"frozen placement: {r}", fontsize=9)
+    fig.suptitle(f"{ds.attrs.get('preset', '')}: {ds.attrs['x_field']} x {ds.attrs['y_field']}",
+                 fontsize=10)  # fmt: skip
+    return save_figure(fig, out)
+
+
+def plot_atlas_branches(files: Sequence[tuple[str, str | Path]], out: str | Path) -> Path:
+    """The frozen max|λ| along each atlas branch (``(label, branch file)`` pairs), one
+    panel each with the unit line, saved as a PNG to ``out``; returns the path."""
+    from fowalk.viz.branches import draw_branch
+
+    ncols = min(4, len(files))
+    nrows = -(-len(files) // ncols)
+    fig, axs = panels(None, nrows, ncols, figsize=(3.2 * ncols, 2.6 * nrows), dpi=110,
+                      squeeze=False)  # fmt: skip
+    flat = list(axs.reshape(-1))
+    for ax, (label, f) in zip(flat, files, strict=False):
+        draw_branch(f, "max_modulus", ax=ax, maps=("frozen",), labels=False)
+        ax.axhline(1.0, color="0.5", lw=0.6)
+        ax.set_title(label, fontsize=8)
+    for ax in flat[len(files) :]:
+        ax.set_axis_off()
+    return save_figure(fig, out)
