@@ -85,3 +85,25 @@ def test_from_an_atlas_point_walks_its_own_orbit():
     assert c.branches[0].settled
     assert c.branches[0].speed_mps == pytest.approx(1.2, abs=SETTLE_TOL)
     assert c.frozen_values["fp_frozen_dx_m"] == pytest.approx(c.report["orbit"]["frozen_dx_m"])
+
+
+@pytest.mark.parametrize(("after", "passed"), [(1.19, True), (-0.04, False), (1.0, False)])
+def test_walking_on_means_near_the_gaits_speed(monkeypatch, after, passed):
+    """A frozen walk that settles passes only within SPEED_TOL_FRAC of the gait's speed:
+    1.19 after 1.2 m/s is 0.8 % off; stepping in place (-0.04) and 1.0 (17 %) are not."""
+    import fowalk.atlas.switchoff as so
+    from fowalk.stability.orbits import find_orbit
+
+    def fake(params, **kw):  # run_switch_off's report, every branch settled
+        row = {"status": "ok", "steady": {"settled": True, "speed_mps": after}}
+        return ({"status": "switched", "orbit": {"frozen_values": {}},
+                 "before": {"speed_last_strides_mps": {"speed_mps": 1.2}},
+                 "branches": [{"status": "ok", "steady": {"settled": True, "speed_mps": 1.2}},
+                              row, row, row]}, {})  # fmt: skip
+
+    monkeypatch.setattr(so, "run_switch_off", fake)
+    prm = preset("case2")
+    c = so._run(prm, find_orbit(prm), before_s=1.0, after_s=1.0, delta_m=0.01, engine="fast")
+    assert c.passed is passed, c.message
+    if not passed:
+        assert "not within 10 %" in c.message

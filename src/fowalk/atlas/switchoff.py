@@ -6,7 +6,9 @@ placement frozen at the orbit's own value and at that value -+ ``delta_m``, and 
 branch that keeps the feedback. The check passes when all three frozen branches are
 still walking at the end and have settled on a steady speed (the experiment's own
 criterion, :func:`fowalk.sweeps.switchoff.steady_speed`: stride speeds that repeat with a
-period of 1 to 4 strides within 2e-3 m/s).
+period of 1 to 4 strides within 2e-3 m/s) at a speed within :data:`SPEED_TOL_FRAC` (10 %)
+of the gait's own: the paper's walker "settles on new gaits with slightly different
+speeds", and one that settles on stepping in place has not kept walking.
 
 What "frozen at the orbit's value" holds fixed is the gait's ``fp_frozen_reading``: the
 target ahead of the CoM (``fp_frozen_dx_m``), the step from the stance foot
@@ -32,7 +34,19 @@ from fowalk.model.registry import model_of
 from fowalk.stability.orbits import NoFeedback, Orbit, StrideFailed, find_orbit
 from fowalk.sweeps.switchoff import AFTER_S, BEFORE_S, DELTA_M, DELTA_RANGE, run_switch_off
 
-__all__ = ["SwitchOffBranch", "SwitchOffCheck", "SwitchOffStatus", "switch_off_check"]
+__all__ = [
+    "SPEED_TOL_FRAC",
+    "SwitchOffBranch",
+    "SwitchOffCheck",
+    "SwitchOffStatus",
+    "switch_off_check",
+]
+
+#: The paper's Fig. 11: after the switch the walker "settles on new gaits with slightly
+#: different speeds". A frozen branch passes when it walks on, has settled, and its steady
+#: speed is within this fraction of the gait's own speed (10 %: "slightly"; a walker that
+#: settles on stepping in place at about 0 m/s has not kept walking).
+SPEED_TOL_FRAC = 0.1
 
 _ERRORS = (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError, NotImplementedError)
 
@@ -53,8 +67,9 @@ class SwitchOffStatus(enum.Enum):
 
 
 _MESSAGES = {
-    SwitchOffStatus.PASSED: "all three frozen branches walk on at a steady speed",
-    SwitchOffStatus.NOT_PASSED: "a frozen branch fell or did not settle on a steady speed",
+    SwitchOffStatus.PASSED: "all three frozen branches walk on at a steady speed near the gait's",
+    SwitchOffStatus.NOT_PASSED: "a frozen branch fell, did not settle, or settled far from the "
+    "gait's speed",
     SwitchOffStatus.NO_GAIT: "no periodic gait to start from",
     SwitchOffStatus.FELL_BEFORE_SWITCH: "the walk with feedback fell before the switch",
     SwitchOffStatus.FAILED: "the experiment could not be run",
@@ -279,13 +294,23 @@ def _run(prm, orbit: Orbit, *, before_s, after_s, delta_m, engine) -> SwitchOffC
     diffs = {"frozen - control": sp["frozen"] - sp["control"],
              "frozen- - frozen": sp["frozen-"] - sp["frozen"],
              "frozen+ - frozen": sp["frozen+"] - sp["frozen"]}  # fmt: skip
-    bad = [b for b in branches[1:] if not (b.walking and b.settled)]
+    ref = base["speed_before_mps"]
+
+    def why_not(b: SwitchOffBranch) -> str | None:
+        if not b.walking:
+            return f"{b.name}: fell {b.fell_after_s:.3g} s after the switch"
+        if not b.settled:
+            return (f"{b.name}: not settled (last strides {b.speed_mps:.4g} m/s, "
+                    f"spread {b.spread_mps:.3g})")  # fmt: skip
+        if not abs(b.speed_mps - ref) <= SPEED_TOL_FRAC * ref:
+            return (f"{b.name}: settled at {b.speed_mps:.4g} m/s, not within "
+                    f"{100 * SPEED_TOL_FRAC:g} % of the gait's {ref:.4g} m/s (stepping in "
+                    "place or another gait, not walking on)")  # fmt: skip
+        return None
+
+    bad = [w for w in map(why_not, branches[1:]) if w is not None]
     if bad:
-        why = "; ".join(f"{b.name}: fell {b.fell_after_s:.3g} s after the switch"
-                        if not b.walking else
-                        f"{b.name}: not settled (last strides {b.speed_mps:.4g} m/s, "
-                        f"spread {b.spread_mps:.3g})" for b in bad)  # fmt: skip
-        return SwitchOffCheck(SwitchOffStatus.NOT_PASSED, why, branches=branches,
+        return SwitchOffCheck(SwitchOffStatus.NOT_PASSED, "; ".join(bad), branches=branches,
                               speed_differences_mps=diffs, **base)  # fmt: skip
     msg = ", ".join(f"{b.name} {b.speed_mps:.4f}" for b in branches) + " m/s"
     return SwitchOffCheck(SwitchOffStatus.PASSED, f"steady after the switch: {msg}",
