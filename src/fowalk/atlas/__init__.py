@@ -4,7 +4,12 @@
 :mod:`~fowalk.atlas.admissible` (is a gait admissible: a pure function of its orbit
 monitors) and :mod:`~fowalk.atlas.point` (one gait of the atlas: reached, evaluated, its
 multipliers with and without foot placement under every frozen-placement reading) are the
-base the branches, maps, search and driver build on.
+base the others build on: :mod:`~fowalk.atlas.branches` (a branch along every reading blend
+and open parameter), :mod:`~fowalk.atlas.maps` (two-parameter maps through the sweep
+machinery), :mod:`~fowalk.atlas.search` (differential evolution over the open
+parameters), :mod:`~fowalk.atlas.sensitivity` (the frozen multiplier's sensitivities),
+:mod:`~fowalk.atlas.switchoff` (the switch-off check) and :mod:`~fowalk.atlas.run` (the
+driver, ``fowalk atlas``). They are imported from their modules (the maps need xarray).
 
 May import: :mod:`fowalk.continuation` and everything below it. Not :mod:`fowalk.viz`.
 """
