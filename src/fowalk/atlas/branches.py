@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fowalk.atlas.admissible import admissibility, human_measures
-from fowalk.atlas.point import AtlasPoint, PointStatus
+from fowalk.atlas.point import AtlasPoint, PointStatus, frozen_under
 from fowalk.continuation.arclength import continue_branch
 from fowalk.continuation.branch import Branch, BranchEnd, SpecialPoint
 from fowalk.continuation.gaits import GaitProblem, prepare_gait
@@ -221,23 +221,6 @@ class _Charted(GaitProblem):
         return self._charts.get(key) or self._charts.get(float(p)) or self
 
 
-def _other_frozen(q: GaitProblem, x, p, readings, own: str) -> dict[str, np.ndarray]:
-    """Frozen multipliers of the other ``readings`` at the orbit ``(x, p)`` of chart ``q``:
-    only the frozen map changes (the reading is not read with the feedback on)."""
-    out = {}
-    prm = q.params_at(p, x)
-    z, sec = q.z_of(x), q._section(prm)
-    for r in readings:
-        if r == own:
-            continue
-        extra = {} if r == "com" else {"fp_frozen_blend": 0.0}  # it blends com only
-        A = q._frozen(z, dataclasses.replace(prm, fp_frozen_reading=r, **extra), sec)
-        if A is not None:
-            lam = np.linalg.eigvals(A).astype(complex)
-            out[r] = lam[np.argsort(-np.abs(lam), kind="stable")]
-    return out
-
-
 def branch_targets(params) -> list[tuple[str, float, str]]:
     """The branches of :func:`reading_branches` for ``params``: ``(field, p_to, kind)``,
     every blend towards 1 (from a value below 1), then every open parameter towards its
@@ -260,8 +243,10 @@ def _point(base, preset: str, free: str, prob: _Charted, bp, reading: str,
     prm = prob.params_at(bp.p, bp.x)
     q = prob.chart(bp.x, bp.p)
     frozen = {reading: bp.frozen_multipliers} if bp.frozen_multipliers.size else {}
-    if frozen and readings:
-        frozen.update(_other_frozen(q, bp.x, bp.p, readings, reading))
+    for r in readings if frozen else ():
+        lam = None if r == reading else frozen_under(q, bp.x, bp.p, r)
+        if lam is not None:
+            frozen[r] = lam
     changed = {f.name: getattr(prm, f.name) for f in dataclasses.fields(prm)
                if f.name != free and getattr(prm, f.name) != getattr(base, f.name)}  # fmt: skip
     period = float(bp.outputs.get("period_s", math.nan))

@@ -509,20 +509,24 @@ class _Context:
         own = self.own_reading
         if not hasattr(self.params, "fp_frozen_reading"):
             return {own: _eigs(ev.frozen_jacobian)}
-        prm = prob.params_at(p, x)
-        z = prob.z_of(x)
-        sec = prob._section(prm)
         readings = list(self.frozen_readings) + ([own] if own not in self.frozen_readings else [])
         for r in readings:
-            if r == own:
-                out[r] = _eigs(ev.frozen_jacobian)
-                continue
-            extra = {} if r == "com" else {"fp_frozen_blend": 0.0}
-            pr = dataclasses.replace(prm, fp_frozen_reading=r, **extra)
-            # only the frozen map changes: the orbit is the same (the reading is not read
-            # with the feedback on), so only its Jacobian is computed
-            out[r] = _eigs(prob._frozen(z, pr, sec))
+            lam = _eigs(ev.frozen_jacobian) if r == own else frozen_under(prob, x, p, r)
+            if lam is not None:
+                out[r] = lam
         return out
+
+
+def frozen_under(prob: GaitProblem, x, p: float, reading: str) -> np.ndarray | None:
+    """The frozen map's multipliers (by decreasing modulus) at the orbit ``(x, p)`` of
+    ``prob`` with the frozen-placement reading ``reading``; None if the model has no
+    frozen map. Only the frozen map changes (the reading is not read with the feedback
+    on), so only its Jacobian is computed; ``fp_frozen_blend`` blends from com only."""
+    prm = prob.params_at(p, x)
+    extra = {} if reading == "com" else {"fp_frozen_blend": 0.0}
+    pr = dataclasses.replace(prm, fp_frozen_reading=reading, **extra)
+    A = prob._frozen(prob.z_of(x), pr, prob._section(prm))
+    return None if A is None else _eigs(A)
 
 
 def _start_state(prob: GaitProblem, z0, names0):
