@@ -1,0 +1,31 @@
+"""The robustness layer: how large a disturbance a gait rejects.
+
+:mod:`~fowalk.robustness.gsn` gives the gait sensitivity norm (Hobbelen & Wisse 2007) of
+a periodic gait: the H2 norm of the stride map linearised in its disturbance inputs
+(foothold heights, a push) and read through gait indicators (step time, step length,
+speed), with a Monte-Carlo check on the batch engine.
+
+May import: :mod:`fowalk.continuation`, :mod:`fowalk.sweeps`, :mod:`fowalk.human`,
+:mod:`fowalk.stability`, :mod:`fowalk.maps`, :mod:`fowalk.sim`, :mod:`fowalk.models`,
+:mod:`fowalk.model`, :mod:`fowalk.util`.
+"""
+
+from __future__ import annotations
+
+from fowalk.robustness.gsn import (
+    GSNCheck,
+    GSNResult,
+    GSNStatus,
+    gait_sensitivity,
+    gsn_monte_carlo,
+    h2_norm,
+)
+
+__all__ = [
+    "GSNCheck",
+    "GSNResult",
+    "GSNStatus",
+    "gait_sensitivity",
+    "gsn_monte_carlo",
+    "h2_norm",
+]
