@@ -45,6 +45,12 @@ tuple of int`` and ``encode(parts) -> mode`` when a mode is a tuple of per-leg c
 (default: the mode itself, ``(mode,)``); and the engine hooks
 listed in :data:`HOOKS` (each a single-source function; absent hooks get neutral defaults).
 
+Optional names for uneven ground (a model without them runs on flat ground only; see
+docs/models.md "Uneven ground"): ``GROUND`` (tuple of :class:`GroundSlot`: the runtime
+parameters that hold foothold heights, set by the engine), ``FOOTHOLDS`` (tuple of guard
+names whose transitions land a foot on the next foothold) and ``foothold_x(t, y, p, leg)``
+(m, the x of the landing point just before the reset; needed for terrain functions only).
+
 Optional names read by the return map and the orbit tools (plain Python, listed in
 :data:`MAP_HOOKS`): ``POSITION`` (index of the state entry that is the forward position, m;
 mean speeds are its advance over the return time; default: no speed), ``starts(params)`` ->
@@ -88,6 +94,7 @@ __all__ = [
     "REQUIRED",
     "EventSection",
     "Guard",
+    "GroundSlot",
     "Model",
     "ModelError",
     "ModelParams",
@@ -281,6 +288,46 @@ class Transition:
 
 
 @dataclass(frozen=True)
+class GroundSlot:
+    """A runtime-parameter slot holding a foothold height (m), set by the engine.
+
+    The ground is a sequence of flat footholds (:class:`fowalk.sim.ground.Ground`):
+    foothold 0 is the start ground (height 0), the k-th foot landing after the start (a
+    transition of a guard named in the module's ``FOOTHOLDS``) lands on foothold k. At the
+    start an absolute slot holds 0 and a relative slot ``z_1 - z_0``; after each
+    transition of a guard in ``assign_on`` (of leg ``leg``) the slot gets, after the reset,
+    ``z_{k+1}`` (absolute) or ``z_{k+1} - z_k`` (relative), k the footholds landed so far.
+
+    Attributes
+    ----------
+    param : str
+        Name of a parameter field, or of a member of the module's runtime index enum ``P``
+        (a runtime slot that is not a dataclass field, as the walker's ``GROUND_L``).
+    assign_on : tuple of str
+        Guard names whose transition assigns the slot (after the reset).
+    leg : int
+        Assign only when the firing guard's leg is this (-1: any leg).
+    relative : bool
+        ``False``: the absolute height of the leg's next foothold; ``True``: the next
+        foothold's height relative to the current one.
+    """
+
+    param: str
+    assign_on: tuple[str, ...]
+    leg: int = -1
+    relative: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.param, str) or not self.param:
+            raise ModelError(f"GroundSlot: param = {self.param!r} must be a parameter name")
+        if isinstance(self.assign_on, str) or not all(isinstance(n, str) for n in self.assign_on):
+            raise ModelError(
+                f"GroundSlot {self.param!r}: assign_on = {self.assign_on!r} must be a tuple "
+                "of guard names"
+            )
+
+
+@dataclass(frozen=True)
 class EventSection:
     """A Poincaré section at an event: the state just after ``event`` of ``leg`` (its reset
     applied).
@@ -405,6 +452,12 @@ class Model:
     variants : tuple of str
         Names of the transition-table variants (``("default",)`` unless the module sets
         ``VARIANTS``); the variant of a parameter vector ``p`` is ``int(p[variant_param])``.
+    ground_slots : tuple of GroundSlot
+        The module's ``GROUND`` (empty: flat ground only).
+    footholds : tuple of str
+        The module's ``FOOTHOLDS``: guard names whose transitions land a foot.
+    foothold_x : callable or None
+        The module's ``foothold_x(t, y, p, leg)`` (m), or None.
     """
 
     name: str
@@ -420,6 +473,29 @@ class Model:
     stride_leg: int = -1
     n_err: int = 0
     hooks: dict[str, Callable[..., Any]] = field(default_factory=dict)
+    ground_slots: tuple[GroundSlot, ...] = ()
+    footholds: tuple[str, ...] = ()
+    foothold_x: Callable[..., float] | None = None
+
+    @property
+    def has_ground(self) -> bool:
+        """Whether the model declares ``GROUND`` (it can walk on uneven ground)."""
+        return bool(self.ground_slots)
+
+    def ground_slot_index(self, slot: GroundSlot) -> int:
+        """Index of ``slot.param`` in the runtime vector: a member of the module's ``P``
+        enum if it has one of that name, else the field's position in ``Params``."""
+        penum = getattr(self.module, "P", None)
+        if isinstance(penum, type) and issubclass(penum, enum.IntEnum):
+            if slot.param in penum.__members__:
+                return int(penum[slot.param])
+        names = [f.name for f in dataclasses.fields(self.params_cls)]
+        if slot.param in names:
+            return names.index(slot.param)
+        raise ModelError(
+            f"{self.name}: GroundSlot param = {slot.param!r} is neither a field of "
+            f"{self.params_cls.__name__} nor a member of P"
+        )
 
     @property
     def n_state(self) -> int:
@@ -599,9 +675,36 @@ def _from_module(mod: types.ModuleType, where_: str) -> Model:
         stride_leg=int(getattr(mod, "STRIDE_LEG", getattr(first, "leg", -1))),
         n_err=int(getattr(mod, "N_ERR", len(mod.State))),
         hooks=hooks,
+        ground_slots=tuple(getattr(mod, "GROUND", ())),
+        footholds=tuple(getattr(mod, "FOOTHOLDS", ())),
+        foothold_x=getattr(mod, "foothold_x", None),
     )
     _check_tables(m)
+    _check_ground(m)
     return m
+
+
+def _check_ground(m: Model) -> None:
+    """``GROUND`` holds GroundSlots of existing parameters and guard names; ``FOOTHOLDS``
+    names guards; ``foothold_x`` is a function."""
+    slots = m.ground_slots
+    if not all(isinstance(s, GroundSlot) for s in slots):
+        raise ModelError(f"{m.name}: GROUND = {slots!r} must be a tuple of GroundSlot")
+    names = {g.name for v in range(len(m.variants)) for mode in m.mode for g in m.guards(mode, v)}
+    for s in slots:
+        m.ground_slot_index(s)
+        bad = [n for n in s.assign_on if n not in names]
+        if bad:
+            raise ModelError(f"{m.name}: GroundSlot {s.param!r} assign_on names {bad}, which "
+                             f"no guard fires (guards: {', '.join(sorted(names))})")  # fmt: skip
+    bad = [n for n in m.footholds if n not in names]
+    if bad:
+        raise ModelError(f"{m.name}: FOOTHOLDS names {bad}, which no guard fires (guards: "
+                         f"{', '.join(sorted(names))})")  # fmt: skip
+    if slots and not m.footholds:
+        raise ModelError(f"{m.name}: GROUND is declared but FOOTHOLDS is empty")
+    if m.foothold_x is not None and not callable(m.foothold_x):
+        raise ModelError(f"{m.name}: foothold_x must be a function")
 
 
 def load_model(source: str | Path | types.ModuleType) -> Model:

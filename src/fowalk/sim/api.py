@@ -39,6 +39,7 @@ def simulate(
     sample_dt: float = 0.002,
     max_strides: int | None = None,
     progress: bool = False,
+    ground: Any = None,
 ) -> SimResult:
     """Simulate a model of the interface from ``y0`` with the compiled or the reference
     engine.
@@ -52,10 +53,12 @@ def simulate(
     runs :func:`fowalk.sim.reference.simulate_reference`; both take the same steps up to
     rounding and return the same :class:`fowalk.sim.results.SimResult` (``SimResult.engine``
     says which ran). ``progress`` (a progress bar on stderr) is shown by the reference engine
-    only. The other arguments are those of :func:`fowalk.sim.reference.simulate_reference`.
+    only. ``ground`` (None: flat) is a :class:`fowalk.sim.ground.Ground` or what
+    :func:`fowalk.sim.ground.as_ground` takes. The other arguments are those of
+    :func:`fowalk.sim.reference.simulate_reference`.
     """
     kw = dict(t0=t0, duration=duration, rtol=rtol, atol=atol, max_step=max_step,
-              sample_dt=sample_dt, max_strides=max_strides)  # fmt: skip
+              sample_dt=sample_dt, max_strides=max_strides, ground=ground)  # fmt: skip
     try:
         run = ENGINES[engine]
     except (KeyError, TypeError):

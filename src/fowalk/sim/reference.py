@@ -46,6 +46,7 @@ from scipy.optimize import brentq
 
 from fowalk.model.backend import K_TRANSITION, KINDS, bind
 from fowalk.model.registry import model_of
+from fowalk.sim.ground import ground_for
 from fowalk.sim.results import (
     EVENT_TIME_TOL,
     ZERO_GUARD_TOL,
@@ -76,6 +77,7 @@ def simulate_reference(
     sample_dt: float = 0.002,
     max_strides: int | None = None,
     progress: bool = False,
+    ground: Any = None,
 ) -> SimResult:
     """Simulate a model from ``y0`` with the reference engine (scipy DOP853).
 
@@ -102,14 +104,25 @@ def simulate_reference(
         ``model.stride_leg``; the walker: left touchdowns).
     progress : bool
         Show a progress bar on stderr (:func:`fowalk.util.progress`).
+    ground : Ground, array-like or callable, optional
+        The ground (:func:`fowalk.sim.ground.as_ground`: foothold heights, or a terrain
+        ``z = f(x)``); None or flat: flat ground, run exactly as without.
 
     Returns
     -------
     SimResult
+
+    Raises
+    ------
+    GroundError
+        ``ground`` is not a valid profile.
+    ModelError
+        ``ground`` is not flat and the model declares no ``GROUND``.
     """
+    g = ground_for(model_of(params), ground)
     y, mode = start_state(params, y0, contacts0)
     run = ReferenceRun(params, y, mode, float(t0), t0 + duration, rtol=rtol, atol=atol,
-                       max_step=max_step, sample_dt=sample_dt)  # fmt: skip
+                       max_step=max_step, sample_dt=sample_dt, ground=g)  # fmt: skip
     if progress:  # no bar object at all otherwise: the step loop stays free of its updates
         with progress_bar(total=duration, desc="simulating", unit="s", enabled=True) as bar:
             run.run(max_strides, bar=bar)
@@ -138,14 +151,23 @@ class ReferenceRun:
         Start and end time (s) of the run.
     rtol, atol, max_step, sample_dt : float
         As in :func:`simulate_reference`.
+    ground : Ground, optional
+        A ground that is not flat (:func:`fowalk.sim.ground.ground_for`); None: flat.
     """
 
     def __init__(self, params: Any, y: np.ndarray, mode: int, t0: float, t_end: float, *,
-                 rtol: float, atol: float, max_step: float, sample_dt: float) -> None:  # fmt: skip
+                 rtol: float, atol: float, max_step: float, sample_dt: float,
+                 ground: Any = None) -> None:  # fmt: skip
         self.params = params
         self.model = model_of(params)
         self.b = b = bind(self.model, "python")
         self.p = params.vector()
+        self.ground = ground
+        self.footholds = 0  # foothold transitions taken (k)
+        self.is_foothold = [g.name in self.model.footholds and g.kind == KINDS[K_TRANSITION]
+                            for g in b.guards]  # fmt: skip
+        if ground is not None:
+            raise NotImplementedError("uneven ground is not implemented yet")
         self.variant = self.model.variant(self.p)
         self.breaks = np.asarray(b.breaks(self.p), dtype=float).tolist()
         self.rtol, self.atol, self.max_step, self.sample_dt = rtol, atol, max_step, sample_dt
@@ -363,6 +385,8 @@ class ReferenceRun:
                 self.events.append(self.event(t, g, before, self.mode, y, y_new, gv, released))
                 if b.IS_STRIDE[g]:
                     self.n_strides += 1
+                if self.is_foothold[g]:
+                    self.footholds += 1
                 y = y_new
             self.record(t, y)
             n_recent = self.zeno_window(t)
@@ -468,4 +492,5 @@ class ReferenceRun:
         mm = np.concatenate(self.ms).astype(np.int64)
         cc = self.b.decode_table[mm].astype(np.int8)
         return SimResult(self.status, self.message, tt, yy, cc, tuple(self.events),
-                         self.params, self.n_steps, modes=mm)  # fmt: skip
+                         self.params, self.n_steps, modes=mm, ground=self.ground,
+                         footholds=self.footholds)  # fmt: skip

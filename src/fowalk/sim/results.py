@@ -96,6 +96,11 @@ class SimResult:
         The parameters; their model is :attr:`model`.
     modes : ndarray of int, shape (N,)
         The mode at each sample (encoded from ``contacts`` when not given).
+    ground : Ground or None
+        The ground of the run (:class:`fowalk.sim.ground.Ground`; None: flat).
+    footholds : int
+        Foothold transitions taken (feet landed, the model's ``FOOTHOLDS``): the last
+        foothold reached.
     """
 
     status: Outcome
@@ -109,6 +114,8 @@ class SimResult:
     engine: str = "reference"
     extra: dict = field(default_factory=dict)
     modes: np.ndarray | None = None
+    ground: Any = None
+    footholds: int = 0
 
     def __post_init__(self) -> None:
         if self.modes is None and self.contacts is not None:

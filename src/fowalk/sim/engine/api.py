@@ -36,6 +36,7 @@ from fowalk.sim.engine.tables import (
     R_ZENO_CHAIN,
     R_ZENO_EVENTS,
 )
+from fowalk.sim.ground import batch_heights, ground_for
 from fowalk.sim.results import (
     Event,
     Outcome,
@@ -135,6 +136,7 @@ def simulate_fast(
     max_step: float = 0.02,
     sample_dt: float = 0.002,
     max_strides: int | None = None,
+    ground: Any = None,
 ) -> SimResult:
     """Simulate a model with the compiled engine; same contract as
     :func:`fowalk.sim.api.simulate`.
@@ -159,6 +161,10 @@ def simulate_fast(
     max_strides : int, optional
         Stop (status ``ok``) once more than this many stride events (the walker: left
         touchdowns) happened, exactly as the reference engine does.
+    ground : Ground, array-like or callable, optional
+        The ground (:func:`fowalk.sim.ground.as_ground`); None or flat: flat ground, run
+        exactly as without. A terrain must be a table (:meth:`Ground.from_profile
+        <fowalk.sim.ground.Ground.from_profile>`).
 
     Returns
     -------
@@ -166,8 +172,18 @@ def simulate_fast(
         With ``engine="fast"``; ``t`` shape (N,), ``y`` shape (N, n_state), ``modes``
         shape (N,), ``contacts`` shape (N, k), ``events`` a tuple of
         :class:`~fowalk.sim.results.Event`.
+
+    Raises
+    ------
+    GroundError
+        ``ground`` is not a valid profile, or a terrain function without a table.
+    ModelError
+        ``ground`` is not flat and the model declares no ``GROUND``.
     """
     model = model_of(params)
+    g = ground_for(model, ground)
+    if g is not None:
+        raise NotImplementedError("uneven ground is not implemented yet")
     k = compiled_kernels(model)
     b = k.bound
     p = np.array(params.vector(), dtype=float)  # writable copy: one compiled signature
@@ -193,7 +209,15 @@ def simulate_fast(
     modes = s_m.copy()
     return SimResult(status, message, s_t.copy(), s_y.copy(),
                      b.decode_table[modes].astype(np.int8), tuple(events), params, int(n_steps),
-                     engine="fast", modes=modes)  # fmt: skip
+                     engine="fast", modes=modes, ground=g,
+                     footholds=_footholds(model, events))  # fmt: skip
+
+
+def _footholds(model: Model, events: Sequence[Event]) -> int:
+    """Foothold transitions in an event log (the model's ``FOOTHOLDS``; the terminal event
+    of a fall is logged with an unchanged mode and is not one)."""
+    fh = model.footholds
+    return sum(1 for e in events if e.name in fh and e.mode_before != e.mode_after)
 
 
 def _speed_index(model: Model) -> int | None:
@@ -234,6 +258,8 @@ class StridesResult:
         Integrator steps taken.
     event_names : tuple of str
         The name of each event.
+    footholds : int
+        Foothold transitions taken (feet landed; the model's ``FOOTHOLDS``).
     """
 
     section_states: np.ndarray
@@ -247,6 +273,7 @@ class StridesResult:
     n_steps: int
     section_modes: np.ndarray | None = None
     event_names: tuple[str, ...] = ()
+    footholds: int = 0
 
     @property
     def status(self) -> Outcome:
@@ -281,6 +308,7 @@ def strides_fast(
     max_step: float = 0.02,
     max_time: float | None = None,
     ledger: bool = False,
+    ground: Any = None,
 ) -> StridesResult:
     """Run until ``n_strides`` stride events and return only the section states.
 
@@ -321,12 +349,18 @@ def strides_fast(
         rtol 1e-9, with the same mechanical state to 2e-10. Their values in the returned
         states are then rough (about 1e-3 of a stride's work); use :func:`simulate_fast`
         for the ledger.
+    ground : Ground or array-like, optional
+        The ground (:func:`fowalk.sim.ground.as_ground`; a terrain must be a table); None
+        or flat: flat ground, run exactly as without.
 
     Returns
     -------
     StridesResult
     """
     m, p = _model_and_pvec(pvec, model)
+    g = ground_for(m, ground)
+    if g is not None:
+        raise NotImplementedError("uneven ground is not implemented yet")
     if model_code is not None:
         code = m.variants.index(model_code) if isinstance(model_code, str) else int(model_code)
         if code != m.variant(p):
@@ -365,6 +399,11 @@ def strides_fast(
         n_steps=int(res[5]),
         section_modes=sec_m.copy(),
         event_names=tuple(names[g] for g in res[12][:, 1].tolist()),
+        footholds=sum(
+            1
+            for i in res[12][:, 1].tolist()
+            if i < len(b.guards) and b.guards[i].kind == "transition" and b.names[i] in m.footholds
+        ),
     )
 
 
@@ -399,6 +438,8 @@ class BatchResult:
         Sections stored (``K + 1`` for a complete run).
     section_modes : ndarray of int, shape (N, K + 1)
         Modes right after each section (-1 if missing).
+    footholds : ndarray of int, shape (N,)
+        Foothold transitions each run took (feet landed; the model's ``FOOTHOLDS``).
     """
 
     section_states: np.ndarray
@@ -409,6 +450,7 @@ class BatchResult:
     section_contacts: np.ndarray
     n_sections: np.ndarray
     section_modes: np.ndarray | None = None
+    footholds: np.ndarray | None = None
 
     def status(self, i: int) -> Outcome:
         """Outcome of run ``i``."""
@@ -477,6 +519,7 @@ def simulate_batch(
     max_step: float = 0.02,
     max_time: float | None = None,
     ledger: bool = False,
+    ground: Any = None,
 ) -> BatchResult:
     """Simulate N initial conditions (and optionally N parameter sets) in parallel.
 
@@ -511,6 +554,10 @@ def simulate_batch(
     ledger : bool
         Keep every state entry under error control (see :func:`strides_fast`; default
         ``False``: the model's dynamic entries only).
+    ground : ndarray, shape (M,) or (N, M), or Ground, optional
+        Foothold heights ``z_1 .. z_M`` (m) shared by all runs or one row per run (a
+        :class:`~fowalk.sim.ground.Ground` with heights is shared); None or all zero: flat
+        ground, run exactly as without.
 
     Returns
     -------
@@ -523,7 +570,10 @@ def simulate_batch(
     ------
     ValueError
         If an argument has the wrong shape (the message names the argument, the shape
-        given and the shape expected).
+        given and the shape expected); :class:`~fowalk.sim.ground.GroundError` for
+        ``ground``.
+    ModelError
+        ``ground`` is not flat and the model declares no ``GROUND``.
     """
     y0s = np.asarray(y0s, dtype=float)
     m0 = model_of(params_or_list) if _is_params(params_or_list) else None
@@ -534,6 +584,9 @@ def simulate_batch(
     if nb == 0:
         raise ValueError(f"y0s has shape {y0s.shape}; expected (N, {n_state}) with N >= 1")
     m, pmat = _param_matrix(params_or_list, nb)
+    gmat = batch_heights(ground, nb, m)
+    if gmat is not None:
+        raise NotImplementedError("uneven ground is not implemented yet")
     pmat = np.array(pmat, dtype=float, order="C")
     k = compiled_kernels(m)
     b = k.bound
