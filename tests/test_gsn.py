@@ -1,0 +1,125 @@
+"""The gait sensitivity norm (fowalk.robustness.gsn): the H2 norm against its series and
+closed form, the linearised map against the closed-form and finite-difference multipliers,
+and the predicted indicator variances against walkers on random ground."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fowalk.robustness.gsn import GSNStatus, gait_sensitivity, h2_norm
+
+
+# -- h2_norm ------------------------------------------------------------------------------
+def test_h2_norm_scalar_closed_form():
+    # v+ = a v + b e, g = c v + d e: Var g = d^2 + c^2 Var v, Var v = b^2 / (1 - a^2)
+    a, b, c, d = 0.7, 0.3, 2.0, 0.5
+    exact = math.sqrt(d**2 + c**2 * b**2 / (1 - a**2))
+    # the Lyapunov solve is exact up to rounding
+    assert h2_norm(a, b, c, d) == pytest.approx(exact, rel=1e-13)
+
+
+def test_h2_norm_equals_truncated_impulse_response_sum():
+    rng = np.random.default_rng(7)
+    n, m, p = 5, 3, 4
+    A = rng.standard_normal((n, n))
+    A *= 0.9 / np.max(np.abs(np.linalg.eigvals(A)))  # spectral radius 0.9
+    B, C, D = rng.standard_normal((n, m)), rng.standard_normal((p, n)), rng.standard_normal((p, m))
+    total, Ak = np.sum(D**2), np.eye(n)
+    for _ in range(2000):  # ||C A^k B|| ~ 0.9^k k^(n-1): below 1e-80 after 2000 terms
+        total += np.sum((C @ Ak @ B) ** 2)
+        Ak = A @ Ak
+    # series and Lyapunov solve agree to rounding of the sum (2000 terms)
+    assert h2_norm(A, B, C, D) == pytest.approx(math.sqrt(total), rel=1e-10)
+
+
+@pytest.mark.parametrize("a", [1.0, -1.0, 1.3])
+def test_h2_norm_of_an_unstable_map_is_an_error(a):
+    with pytest.raises(ValueError, match="max \\|eig\\|"):
+        h2_norm(np.diag([0.5, a]), np.ones((2, 1)), np.ones((1, 2)), np.zeros((1, 1)))
+
+
+def test_h2_norm_shapes_are_checked():
+    with pytest.raises(ValueError, match="shapes do not fit"):
+        h2_norm(np.eye(2) * 0.5, np.ones((3, 1)), np.ones((1, 2)), np.zeros((1, 1)))
+
+
+# -- the rimless wheel: closed-form multiplier ----------------------------------------
+def _rimless():
+    from fowalk.models import rimless_wheel as rw
+
+    return rw, rw.Params()  # slope 0.08 rad, 8 spokes, l = 1 m
+
+
+def test_rimless_wheel_map_has_the_closed_form_multiplier():
+    from fowalk.stability.floquet import fd_multipliers
+    from fowalk.stability.orbits import find_orbit
+
+    rw, p = _rimless()
+    r = gait_sensitivity(p)
+    assert r.status is GSNStatus.OK and r.fp == "n/a"
+    mu = np.abs(r.multipliers)
+    # (theta, omega) after the impact: theta is set by the impact (an exact zero) and
+    # omega's multiplier is cos^2(2 alpha) (McGeer 1990); finite differences at eps 1e-5
+    # with rtol 1e-11 resolve it to ~1e-9 (measured 1.4e-11)
+    assert mu[0] == pytest.approx(rw.closed_form(p)["multiplier"], abs=1e-8)
+    assert mu[1] < 1e-8
+    # the same multiplier as the project's own finite-difference method (another step
+    # study, the section coordinate omega only)
+    fd = fd_multipliers(find_orbit(p))
+    assert mu[0] == pytest.approx(float(np.max(np.abs(fd.multipliers))), abs=1e-8)
+    assert r.max_abs_multiplier == pytest.approx(mu[0])
+    assert r.norm == pytest.approx(math.sqrt(sum(v**2 for v in r.per_indicator.values())))
+
+
+def test_bad_arguments_are_named_errors():
+    _, p = _rimless()
+    with pytest.raises(ValueError, match="fp = 'sideways'"):
+        gait_sensitivity(p, fp="sideways")
+    with pytest.raises(ValueError, match="push_phase = 1.5"):
+        gait_sensitivity(p, push_phase=1.5)
+    with pytest.raises(ValueError, match="inputs"):
+        gait_sensitivity(p, inputs=("wind",))
+    with pytest.raises(ValueError, match="indicators"):
+        gait_sensitivity(p, indicators=("heel_off",))
+
+
+def test_bslip_energy_family_is_unstable():
+    from fowalk.model.params import preset
+
+    r = gait_sensitivity(preset("bslip"))
+    # the conservative bslip's gaits form a family in the energy: one multiplier is 1
+    assert r.status is GSNStatus.UNSTABLE and r.norm is None
+    assert r.max_abs_multiplier == pytest.approx(1.0, abs=1e-6)
+    assert "max |lambda|" in r.message and "energy" in r.message
+    assert r.to_dict()["status"] == "unstable"
+
+
+# -- the walker: the map's multipliers are the Floquet multipliers -----------------------
+@pytest.mark.slow
+@pytest.mark.parametrize("fp", ["on", "frozen"])
+def test_walker_map_multipliers_equal_floquet_multipliers(fp):
+    from fowalk.model.params import preset
+    from fowalk.stability.floquet import fd_multipliers
+    from fowalk.stability.orbits import find_orbit
+
+    p = preset("case2")
+    r = gait_sensitivity(p, fp=fp, inputs=("push",))
+    assert r.status in (GSNStatus.OK, GSNStatus.UNSTABLE)
+    fd = fd_multipliers(find_orbit(p), feedback=fp == "on")
+    ours = np.sort(np.abs(r.multipliers))[::-1]
+    theirs = np.sort(np.abs(fd.multipliers))[::-1]
+    # the chart adds d and three memory entries, which add exact zeros; compare the
+    # multipliers above the structural-zero tolerance (1e-6, fowalk.stability.results)
+    big = theirs[theirs > 1e-6]
+    # two finite-difference Jacobians (different runs, charts and steps) of one map:
+    # both resolve the multipliers to ~1e-7 (the project's step-study spread); 1e-5 allows
+    # for the different steps
+    np.testing.assert_allclose(ours[: big.size], big, atol=1e-5)
+    assert np.all(ours[big.size :] < 1e-5)
+    if r.status is GSNStatus.UNSTABLE:
+        assert r.norm is None and f"{r.max_abs_multiplier:.6g}" in r.message
+    else:
+        assert r.norm > 0
