@@ -98,28 +98,31 @@ def test_bslip_energy_family_is_unstable():
 
 
 # -- the walker: the map's multipliers are the Floquet multipliers -----------------------
-@pytest.mark.slow
 @pytest.mark.parametrize("fp", ["on", "frozen"])
 def test_walker_map_multipliers_equal_floquet_multipliers(fp):
     from fowalk.model.params import preset
-    from fowalk.stability.floquet import fd_multipliers
+    from fowalk.stability import multipliers
     from fowalk.stability.orbits import find_orbit
 
     p = preset("case2")
     r = gait_sensitivity(p, fp=fp, inputs=("push",))
-    assert r.status in (GSNStatus.OK, GSNStatus.UNSTABLE)
-    fd = fd_multipliers(find_orbit(p), feedback=fp == "on")
+    assert r.status is (GSNStatus.OK if fp == "on" else GSNStatus.UNSTABLE), r.message
     ours = np.sort(np.abs(r.multipliers))[::-1]
-    theirs = np.sort(np.abs(fd.multipliers))[::-1]
-    # the chart adds d and three memory entries, which add exact zeros; compare the
-    # multipliers above the structural-zero tolerance (1e-6, fowalk.stability.results)
-    big = theirs[theirs > 1e-6]
-    # two finite-difference Jacobians (different runs, charts and steps) of one map:
-    # both resolve the multipliers to ~1e-7 (the project's step-study spread); 1e-5 allows
-    # for the different steps
-    np.testing.assert_allclose(ours[: big.size], big, atol=1e-5)
-    assert np.all(ours[big.size :] < 1e-5)
+    orbit = find_orbit(p)
+    for method in ("saltation", "fd"):
+        # saltation: flow Jacobians and saltation matrices, no differencing of strides
+        # (independent); fd: the project's finite differences on the plain section
+        ref = multipliers(orbit, method=method, feedback=fp == "on")
+        theirs = np.sort(np.abs(ref.multipliers))[::-1]
+        # the chart adds d and three memory entries, which add exact zeros; compare the
+        # multipliers above the structural-zero tolerance (1e-6, fowalk.stability.results)
+        big = theirs[theirs > 1e-6]
+        # central differences at eps 1e-5, rtol 1e-11 resolve a multiplier to ~1e-7
+        # (measured 4e-8 against the saltation product on case 2); 1e-6 is the bound
+        np.testing.assert_allclose(ours[: big.size], big, atol=1e-6, err_msg=method)
+        assert np.all(ours[big.size :] < 1e-6)
     if r.status is GSNStatus.UNSTABLE:
         assert r.norm is None and f"{r.max_abs_multiplier:.6g}" in r.message
+        assert r.max_abs_multiplier > 1.0
     else:
         assert r.norm > 0
