@@ -126,3 +126,25 @@ def test_walker_map_multipliers_equal_floquet_multipliers(fp):
         assert r.max_abs_multiplier > 1.0
     else:
         assert r.norm > 0
+
+
+def test_rimless_wheel_push_column_follows_energy_and_impact():
+    from fowalk.sim.api import simulate
+
+    rw, p = _rimless()
+    r = gait_sensitivity(p, inputs=("push",), push_phase=0.25)
+    assert r.status is GSNStatus.OK
+    # the state at the push, from the gait's post-impact state
+    tp = 0.25 * r.baseline["step_time"]
+    y0 = np.array([*r.v0, 0.0])
+    run = simulate(p, y0, 0, duration=tp, rtol=1e-12, atol=1e-12, sample_dt=tp)
+    th, om = run.y_final[0], run.y_final[1]
+    a, g_l = math.pi / p.n_spokes, p.gravity_mps2 / p.leg_length_m
+    # a push dv changes omega by dv cos(theta) / l; energy to the strike at gamma + alpha:
+    # om_-^2 = om^2 + 2 g/l (cos theta - cos(gamma + alpha)); the impact scales by cos 2a
+    om_minus = math.sqrt(om**2 + 2 * g_l * (math.cos(th) - math.cos(p.slope_rad + a)))
+    expected = math.cos(2 * a) * (om / om_minus) * math.cos(th) / p.leg_length_m
+    k = r.coordinates.index("OMEGA")
+    # central differences at 1e-5 m/s of strides at rtol 1e-11: ~1e-8 absolute
+    assert r.B[k, 0] == pytest.approx(expected, abs=1e-7)
+    assert abs(r.B[r.coordinates.index("THETA"), 0]) < 1e-8  # the impact sets theta
