@@ -459,6 +459,10 @@ def _default_max_events(p):
     return 50.0 + 0.0 * p[0]
 
 
+def _no_foothold_x(t, y, p, leg):
+    return 0.0 * t
+
+
 def _no_switch_time(p):
     return math.inf + 0.0 * p[0]
 
@@ -554,7 +558,32 @@ def _tables(model: Any, guards: tuple[Any, ...]) -> dict[str, Any]:
         t["RS_SLOTS"][r, : len(k[2])] = k[2]
     t["IS_STRIDE"] = np.array([int(g.name == model.stride_event and g.leg == model.stride_leg)
                                for g in guards] or [0], np.int64)  # fmt: skip
+    t.update(_ground_tables(model, guards))
     return {"tables": t, "resets": rlist, "ng_max": max(ng_max, 1), "n_modes": nm}
+
+
+def _ground_tables(model: Any, guards: tuple[Any, ...]) -> dict[str, Any]:
+    """The uneven-ground tables (docs/models.md "Uneven ground"): ``IS_FOOTHOLD[gid]`` (a
+    transition of a guard named in ``FOOTHOLDS``), and per slot ``j`` of ``GROUND`` its
+    index ``GS_IDX[j]`` in the runtime vector, ``GS_LEG[j]``, ``GS_REL[j]`` (1: relative)
+    and ``GS_ASSIGN[j, gid]`` (1: a transition of guard ``gid`` assigns it). At least one
+    row each, so that a model without ground still has typed arrays (``GS_N`` slots)."""
+    import numpy as np
+
+    slots = model.ground_slots
+    ng = max(len(guards), 1)
+    fh = [int(g.name in model.footholds and g.kind == "transition") for g in guards]
+    t = {"IS_FOOTHOLD": np.array(fh or [0], np.int64),
+         "GS_N": np.array([len(slots)], np.int64),
+         "GS_IDX": np.array([model.ground_slot_index(s) for s in slots] or [0], np.int64),
+         "GS_LEG": np.array([s.leg for s in slots] or [-1], np.int64),
+         "GS_REL": np.array([int(s.relative) for s in slots] or [0], np.int64),
+         "GS_ASSIGN": np.zeros((max(len(slots), 1), ng), np.int64)}  # fmt: skip
+    for j, s in enumerate(slots):
+        for i, g in enumerate(guards):
+            if g.name in s.assign_on and g.kind == "transition" and s.leg in (-1, g.leg):
+                t["GS_ASSIGN"][j, i] = 1
+    return t
 
 
 def _decoded(model: Any, n_modes: int) -> tuple[tuple, Any]:
@@ -601,8 +630,11 @@ def bind(model: Any, backend: str = "python") -> types.SimpleNamespace:
         mode), ``IN_MODE``, ``TR_NEXT`` (next mode, -1 none), ``TR_RESET`` (reset id)
         ``[variant, mode, gid]``, ``RS_N[rid]``, ``RS_SLOTS[rid, k]``, ``IS_STRIDE[gid]``
         (the stride event, ``model.stride_event`` of ``model.stride_leg``); ``names``,
-        ``legs`` (per guard id), ``switch_name``, ``event_text``, ``decoded`` (the parts
-        of each mode value) and ``decode_table`` (int array, shape (n_modes, k)),
+        ``legs`` (per guard id), the uneven-ground tables ``IS_FOOTHOLD[gid]``, ``GS_N``,
+        ``GS_IDX``, ``GS_LEG``, ``GS_REL`` ``[slot]`` and ``GS_ASSIGN[slot, gid]`` with the
+        bound ``foothold_x(t, y, p, leg)`` (``_ground_tables``), ``switch_name``,
+        ``event_text``, ``decoded`` (the parts of each mode value) and ``decode_table``
+        (int array, shape (n_modes, k)),
         ``ng_max``, ``n_modes``, ``n_state``, ``variant_param`` (-1: none).
 
     Raises
@@ -642,6 +674,10 @@ def _bind(model: Any, backend: str) -> types.SimpleNamespace:
                              f"does not bind for backend {backend}: {exc}") from None  # fmt: skip
 
     ns["flow"] = bound(mod.flow, "flow")
+    if model.foothold_x is not None:
+        ns["foothold_x"] = bound(model.foothold_x, "foothold_x")
+    else:
+        ns["foothold_x"] = _bind_default(_no_foothold_x, backend)
     for k in _JIT_HOOKS:
         if k in model.hooks:
             ns[k] = bound(model.hooks[k], f"hook {k}")
@@ -788,7 +824,8 @@ def _numba_dispatch(model: Any, ns: dict, guards: tuple, g_fns: list, a_fns: lis
     sigs = {"next_break": (f8, arr, arr, i8, arr), "stored_energy": (f8, arr, arr, i8),
             "zeno_period": (arr,), "max_events": (arr,), "switch_time": (arr,),
             "switch_before": (arr, arr), "guard_values": (f8, arr, arr, i8, i8, nt.int64[::1],
-                                                          arr)}  # fmt: skip
+                                                          arr),
+            "foothold_x": (f8, arr, arr, i8)}  # fmt: skip
     todo += [(f"hook {k}", ns[k], s) for k, s in sigs.items() if k in ns]
     for what, f, sig in todo:
         try:

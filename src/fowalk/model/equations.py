@@ -86,6 +86,12 @@ def slot(leg, k):
     return S.L_ANCHOR + LEG_STRIDE * leg + k
 
 
+def ground_height(p, leg):
+    """Height (m) of the foothold of ``leg`` (runtime slot ``GROUND_L``/``GROUND_R``, 0 on
+    flat ground): the one it stands on, or in swing the one it will land on."""
+    return p[P.GROUND_L + leg]
+
+
 def clip(x, lo, hi):
     return fmin(fmax(x, lo), hi)
 
@@ -378,7 +384,7 @@ def swing_target(t, y, p, leg):
     w = p[P.FP_FROZEN_W]
     dx = where(p[P.FP_ON] > 0.5, dx_law, (1.0 - w) * dx_law + w * dx_step)
     th = asin(clip(dx / p[P.L0], -0.95, 0.95))
-    th_leg = atan2(a - y[S.X], y[S.Y]) + p[P.FP_FROZEN_INTERLEG]
+    th_leg = atan2(a - y[S.X], y[S.Y] - ground_height(p, 1 - leg)) + p[P.FP_FROZEN_INTERLEG]
     return where(p[P.FP_ON] > 0.5, th, where(p[P.FP_FROZEN_ANGLE] > 0.5, th_leg, th))
 
 
@@ -403,23 +409,27 @@ def swing_ankle(t, y, p, leg):
 # Stance legs (paper Eqs. 1-4)
 # -------------------------------------------------------------------------------------
 def ankle_point(t, y, p, leg, contact):
-    """Ankle position, velocity and the foot angle ``(ax, ay, vax, vay, th_f, dth_f)``."""
+    """Ankle position, velocity and the foot angle ``(ax, ay, vax, vay, th_f, dth_f)``.
+
+    The foot stands on its foothold, at height :func:`ground_height` (``z + 0.0`` is ``z``
+    exactly, so flat ground changes no number)."""
     anchor = y[slot(leg, 0)]
+    z = ground_height(p, leg)
     if contact == TOE:
-        # The toe is fixed at (anchor, 0); the foot, rotated by th_f, puts the ankle at
+        # The toe is fixed at (anchor, z); the foot, rotated by th_f, puts the ankle at
         # toe + L_f (-cos th_f, sin th_f).
         thf, dthf = foot_angle(y[slot(leg, 1)], p)
         lf = p[P.LF]
         return (
             anchor - lf * cos(thf),
-            lf * sin(thf),
+            lf * sin(thf) + z,
             lf * dthf * sin(thf),
             lf * dthf * cos(thf),
             thf,
             dthf,
         )
     # foot flat (ankle at the heel) or a point foot
-    return anchor, 0.0 * anchor, 0.0 * anchor, 0.0 * anchor, 0.0 * anchor, 0.0 * anchor
+    return anchor, 0.0 * anchor + z, 0.0 * anchor, 0.0 * anchor, 0.0 * anchor, 0.0 * anchor
 
 
 def stance_leg(t, y, p, leg, contact, other=0):
@@ -605,9 +615,17 @@ def rhs(t, y, p, cl, cr):
 # stiffness timing reads.
 # -------------------------------------------------------------------------------------
 def touchdown(t, y, p, leg):
-    """Swing ankle height (m): heel and toe touch down together when it reaches zero."""
+    """Swing ankle height (m) above the leg's next foothold: heel and toe touch down
+    together when it reaches zero."""
     _, h = swing_ankle(t, y, p, leg)
-    return h
+    return h - ground_height(p, leg)
+
+
+def foothold_x(t, y, p, leg):
+    """x (m) where the swing foot of ``leg`` lands: its ankle (heel), as
+    :func:`reset_touchdown` places the anchor."""
+    x, _ = swing_ankle(t, y, p, leg)
+    return x
 
 
 def touchdown_armed(t, y, p, leg):

@@ -535,7 +535,12 @@ class P(enum.IntEnum):
     PO_SHAPE = enum.auto()  # kappa of the push-off time warp u + kappa u (1 - u)
     RET1 = enum.auto()  # 6 coefficients of the first quintic, then 6 of the second
     RET2 = RET1 + 6
-    _END = RET2 + 6
+    # Runtime slots, not dataclass fields (0 in ``vector()``): the height (m) of the
+    # foothold each leg stands on or will land on next, set by the engines on uneven
+    # ground (fowalk.sim.ground; docs/model.md "Uneven ground").
+    GROUND_L = RET2 + 6
+    GROUND_R = GROUND_L + 1
+    _END = GROUND_R + 1
 
 
 N_PARAMS = int(P._END)

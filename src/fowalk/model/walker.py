@@ -43,7 +43,7 @@ from fowalk.model.equations import (
     swing_duration,
     touchdown,
 )
-from fowalk.model.interface import Guard, Transition, floor, fmax, fmin, where
+from fowalk.model.interface import GroundSlot, Guard, Transition, floor, fmax, fmin, where
 from fowalk.model.params import MODELS, P, WalkerParams, on_gait
 from fowalk.model.params import PRESETS as _PRESET_FACTORIES
 from fowalk.model.walker_readings import OPEN_PARAMETERS, READINGS
@@ -63,7 +63,8 @@ VARIANT_PARAM = int(P.MODEL)
 #: reading (fowalk.stability.casadi_model builds them with the slot as the constant 0):
 #: the lift-off placement velocity adds a dependence of the touchdown on the swing leg's
 #: anchor slot, which would change the rounding of CasADi's Jacobians at weight 0.
-GRAPH_ZERO_PARAMS = (int(P.FP_V_W),)
+#: The ground slots too: at 0 (flat ground) the graphs are those without uneven ground.
+GRAPH_ZERO_PARAMS = (int(P.FP_V_W), int(P.GROUND_L), int(P.GROUND_R))
 STRIDE_EVENT = "touchdown"
 STRIDE_LEG = 0
 
@@ -155,6 +156,17 @@ _TABLES = {
 }
 GUARDS = {v: g for v, (g, _) in _TABLES.items()}
 TRANSITIONS = {v: t for v, (_, t) in _TABLES.items()}
+
+# Uneven ground (docs/model.md "Uneven ground"): each leg's foothold height is a runtime
+# slot; a leg's slot gets the height of its next foothold when the foot leaves the ground
+# (toe-off, or lift-off of a point foot), so the stance foot stays where it stood and the
+# swing foot lands on the next foothold; a touchdown lands a foot (advances the foothold).
+GROUND = (
+    GroundSlot("GROUND_L", ("toe_off", "liftoff"), leg=0),
+    GroundSlot("GROUND_R", ("toe_off", "liftoff"), leg=1),
+)
+FOOTHOLDS = ("touchdown",)
+foothold_x = eq.foothold_x
 
 SWITCH_NAME = "startup_switch"  # the logged end of the start-up gain schedule (leg -1)
 EVENT_TEXT = {"fell_floor": "the mass fell below the floor"}
@@ -402,8 +414,9 @@ def steady(params):
     return on_gait(params)
 
 
-__all__ = ["EVENT_TEXT", "GUARDS", "NAME", "OPEN_PARAMETERS", "PRESETS", "READINGS", "SECTIONS",
-           "SWITCH_NAME", "TRANSITIONS", "Mode", "breaks", "decode", "encode", "flow",
+__all__ = ["EVENT_TEXT", "FOOTHOLDS", "GROUND", "GUARDS", "NAME", "OPEN_PARAMETERS", "PRESETS",
+           "READINGS", "SECTIONS", "SWITCH_NAME", "TRANSITIONS", "Mode", "breaks", "decode",
+           "encode", "flow",
            "guard_values", "max_events", "next_break", "phase_breaks", "start",
            "stored_energy", "switch_before", "switch_time", "walking_start",
            "zeno_period"]  # fmt: skip

@@ -193,6 +193,20 @@ def gaussian_heights(sigma: float, n_walkers: int, n_footholds: int, *, seed: in
     return out
 
 
+#: |h' - h| (m) under which a terrain landing's height is accepted (the iteration of
+#: docs/model.md "Uneven ground"), and the most iterations per landing.
+TERRAIN_TOL = 1e-12
+TERRAIN_MAX_ITER = 50
+
+
+def start_slot_values(model: Model, ground: Ground) -> np.ndarray:
+    """The ground slots at the start of a run, in ``GROUND`` order: 0 for an absolute
+    slot (foothold 0), ``z_1 - z_0`` for a relative one (0 for a terrain: its first
+    landing finds it)."""
+    z1 = 0.0 if ground.is_terrain else ground.height(1)
+    return np.array([z1 if s.relative else 0.0 for s in model.ground_slots], dtype=float)
+
+
 def _require_ground(model: Model) -> None:
     if not model.has_ground:
         raise ModelError(

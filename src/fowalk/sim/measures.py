@@ -180,8 +180,10 @@ def stride_measures(result) -> list[StrideMeasures]:
         dE = 0.5 * m * (yb[S.VX] ** 2 + yb[S.VY] ** 2 - ya[S.VX] ** 2 - ya[S.VY] ** 2) + m * g * (
             yb[S.Y] - ya[S.Y]
         )
-        dV = _spring_total(b.t, yb, b.contacts_after, p) - _spring_total(
-            a.t, ya, a.contacts_after, p
+        # the springs with the ground in force after each touchdown (on uneven ground the
+        # stance feet stand on their footholds; flat: ``p`` itself)
+        dV = _spring_total(b.t, yb, b.contacts_after, result.pvec_after(b)) - _spring_total(
+            a.t, ya, a.contacts_after, result.pvec_after(a)
         )
         w_act = yb[S.W_ACT] - ya[S.W_ACT]
         w_damp = yb[S.W_DAMP] - ya[S.W_DAMP]

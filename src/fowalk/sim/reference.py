@@ -46,7 +46,7 @@ from scipy.optimize import brentq
 
 from fowalk.model.backend import K_TRANSITION, KINDS, bind
 from fowalk.model.registry import model_of
-from fowalk.sim.ground import ground_for
+from fowalk.sim.ground import TERRAIN_MAX_ITER, TERRAIN_TOL, ground_for, start_slot_values
 from fowalk.sim.results import (
     EVENT_TIME_TOL,
     ZERO_GUARD_TOL,
@@ -164,10 +164,13 @@ class ReferenceRun:
         self.p = params.vector()
         self.ground = ground
         self.footholds = 0  # foothold transitions taken (k)
-        self.is_foothold = [g.name in self.model.footholds and g.kind == KINDS[K_TRANSITION]
-                            for g in b.guards]  # fmt: skip
-        if ground is not None:
-            raise NotImplementedError("uneven ground is not implemented yet")
+        self.z_k = 0.0  # height (m) of foothold k
+        self.settle_iter = 0  # terrain iterations of the coming landing
+        n_gs = int(b.GS_N[0])
+        self.gs_idx = [int(i) for i in b.GS_IDX[:n_gs]]
+        if ground is not None:  # the engine's own copy: the slots change during the run
+            self.p = np.array(self.p, dtype=float)
+            self.p[self.gs_idx] = start_slot_values(self.model, ground)
         self.variant = self.model.variant(self.p)
         self.breaks = np.asarray(b.breaks(self.p), dtype=float).tolist()
         self.rtol, self.atol, self.max_step, self.sample_dt = rtol, atol, max_step, sample_dt
@@ -361,7 +364,9 @@ class ReferenceRun:
         ``ma``."""
         b = self.b
         name, leg = (b.switch_name, -1) if g < 0 else (b.names[g], b.legs[g])
-        return Event(t, leg, name, b.decoded[mb], b.decoded[ma], yb, ya, gv, released, mb, ma)
+        gs = None if self.ground is None else tuple(float(self.p[i]) for i in self.gs_idx)
+        return Event(t, leg, name, b.decoded[mb], b.decoded[ma], yb, ya, gv, released, mb, ma,
+                     gs)  # fmt: skip
 
     def handle_events(self, t: float, y: np.ndarray, fired: list[tuple[int, float]]) -> bool:
         """Apply the fired guards at ``t`` in one go, then the chained ones. Returns False if
@@ -382,11 +387,13 @@ class ReferenceRun:
             for g, gv in pending:
                 before = self.mode
                 self.mode, y_new, released = self.apply_reset(t, y, g)
+                if b.IS_FOOTHOLD[g]:
+                    self.footholds += 1
+                if self.ground is not None:
+                    self.assign_ground(g)
                 self.events.append(self.event(t, g, before, self.mode, y, y_new, gv, released))
                 if b.IS_STRIDE[g]:
                     self.n_strides += 1
-                if self.is_foothold[g]:
-                    self.footholds += 1
                 y = y_new
             self.record(t, y)
             n_recent = self.zeno_window(t)
@@ -402,6 +409,78 @@ class ReferenceRun:
                 return False
         self.y = y
         return True
+
+    # --- uneven ground -----------------------------------------------------------------
+    def assign_ground(self, g: int) -> None:
+        """After the transition of guard ``g`` (its reset applied): a landing advances the
+        foothold (``z_k`` is the landed slot's height), then the slots that ``g`` assigns
+        get the next foothold's height (``z_{k+1}``, or ``z_{k+1} - z_k`` if relative; a
+        terrain's next height is not known before the landing, which finds it: ``z_k``,
+        or 0 if relative, until then)."""
+        b, p, gr = self.b, self.p, self.ground
+        leg = b.legs[g]
+        if b.IS_FOOTHOLD[g]:
+            self.settle_iter = 0
+            if gr.is_terrain:
+                for j, i in enumerate(self.gs_idx):
+                    if b.GS_LEG[j] in (-1, leg):
+                        self.z_k = float(p[i]) + (self.z_k if b.GS_REL[j] else 0.0)
+                        break
+            else:
+                self.z_k = gr.height(self.footholds)
+        for j, i in enumerate(self.gs_idx):
+            if b.GS_ASSIGN[j, g]:
+                if gr.is_terrain:
+                    p[i] = 0.0 if b.GS_REL[j] else self.z_k
+                else:
+                    z1 = gr.height(self.footholds + 1)
+                    p[i] = z1 - self.z_k if b.GS_REL[j] else z1
+
+    def settle_terrain(self, fired: list[tuple[int, float]], armed: list[int], g_prev: dict,
+                       sol: Any, t_old: float, y_old: np.ndarray,
+                       t_new: float) -> list[tuple[int, float]] | None:  # fmt: skip
+        """The landing heights of a terrain ``z = f(x)`` by iteration (docs/model.md
+        "Uneven ground"): while the first crossing of the step is a landing, its height h
+        (the leg's slots) is compared with f at the landing x (``foothold_x``): equal to
+        :data:`~fowalk.sim.ground.TERRAIN_TOL`, the landing stands; else the slots take
+        ``h' = f(x)`` and the step is searched again (``h' < h``: the foot has not landed
+        yet, it may land later in the step or after it; ``h' > h``: it landed earlier in
+        the step, unless it was already below ``h'`` at the step start: it met a rising
+        face of the terrain, a fall). Returns the crossings, or None if the run ends."""
+        b, p = self.b, self.p
+        while fired and b.IS_FOOTHOLD[fired[0][0]]:
+            g, te = fired[0]
+            leg = b.legs[g]
+            ye = sol(te)
+            x = float(b.foothold_x(te, ye, p, leg))
+            z = float(self.ground.terrain(x))
+            change = rising = False
+            for j, i in enumerate(self.gs_idx):
+                if b.GS_LEG[j] in (-1, leg):
+                    v = z - self.z_k if b.GS_REL[j] else z
+                    if abs(v - p[i]) > TERRAIN_TOL:
+                        change, rising = True, rising or v > p[i]
+                        p[i] = v
+            if not change:
+                return fired
+            self.settle_iter += 1
+            if self.settle_iter > TERRAIN_MAX_ITER:
+                self.status = Outcome.SOLVER_FAILURE
+                self.message = (f"solver failure at t = {te:.6f} s: the terrain landing height "
+                                f"did not converge in {TERRAIN_MAX_ITER} iterations (x = "
+                                f"{x:.6f} m)")  # fmt: skip
+                return None
+            for a in armed:
+                g_prev[a] = self.guard(a, t_old, y_old)
+            if rising and g_prev[g] <= 0.0:
+                self.status = Outcome.FELL
+                self.message = (f"fell at t = {te:.6f} s: the swing foot met the terrain at "
+                                f"x = {x:.6f} m below its height")  # fmt: skip
+                self.t = te
+                self.events.append(self.event(te, g, self.mode, self.mode, ye, ye, g_prev[g]))
+                return None
+            fired = self.locate(armed, g_prev, sol, t_old, t_new)
+        return fired
 
     # --- the run -----------------------------------------------------------------------
     def integrate_segment(self, t: float, y: np.ndarray, tb: float, guards: list[int]) -> bool:
@@ -426,6 +505,11 @@ class ReferenceRun:
                 self.bar.update(min(t_new - self.t0, self.bar.total) - self.bar.n)
             sol = solver.dense_output()
             fired = self.locate(armed, g_prev, sol, t_old, t_new)
+            if fired and self.ground is not None and self.ground.is_terrain:
+                fired = self.settle_terrain(fired, armed, g_prev, sol, t_old, solver.y_old,
+                                            t_new)  # fmt: skip
+                if fired is None:
+                    return False
             te = fired[0][1] if fired else t_new
             if self.next_sample <= te:  # uniform output samples up to the event or step end
                 self.record_grid(sol, te)
@@ -465,6 +549,7 @@ class ReferenceRun:
         while self.t < self.t_end - 1e-12:
             t, y, m = self.t, self.y, self.mode
             if abs(t - t_switch) <= 1e-9:
+                p_before[self.gs_idx] = p[self.gs_idx]  # the ground as it is now
                 released = self.switch_energy(t, y, p_before)
                 self.events.append(self.event(t, -1, m, m, y, y, 0.0, released))
                 t_switch = math.inf

@@ -63,6 +63,8 @@ class Event:
     released_J: float = 0.0  # stored energy the reset releases (model.stored_energy)
     mode_before: int | None = None
     mode_after: int | None = None
+    #: the model's ground slots (``GROUND`` order, m) after the event; None on flat ground
+    ground_slots: tuple[float, ...] | None = None
 
 
 def event_text(bound: Any, name: str, leg: int) -> str:
@@ -161,6 +163,23 @@ class SimResult:
         """Times (s) of :meth:`events_of`, as an ndarray of shape (M,)."""
         return np.array([e.t for e in self.events_of(name, leg)], dtype=float)
 
+    def pvec_after(self, event: Event | None = None) -> np.ndarray:
+        """The runtime parameter vector in force after ``event`` (None: at the start): that
+        of :attr:`params` with the ground slots of the run (uneven ground) set."""
+        p = np.array(self.params.vector(), dtype=float)
+        if self.ground is None:
+            return p
+        m = self.model
+        if event is None or event.ground_slots is None:
+            from fowalk.sim.ground import start_slot_values
+
+            vals = start_slot_values(m, self.ground)
+        else:
+            vals = event.ground_slots
+        for s, v in zip(m.ground_slots, vals, strict=True):
+            p[m.ground_slot_index(s)] = v
+        return p
+
     @property
     def ok(self) -> bool:
         return self.status is Outcome.OK
@@ -186,7 +205,22 @@ class SimResult:
         """Per-sample derived quantities (see :func:`fowalk.sim.measures.derived_series`)."""
         from fowalk.sim.measures import derived_series
 
-        return derived_series(self.t, self.y, self.contacts, self.params.vector())
+        if self.ground is None:
+            return derived_series(self.t, self.y, self.contacts, self.params.vector())
+        # Uneven ground: the parameters change at events (the ground slots); a sample at
+        # an event's time takes those before it (a slot changes at a lift-off, where its
+        # leg's stance ends, or before a landing).
+        seg = np.searchsorted([e.t for e in self.events], self.t, side="left")
+        out: dict[str, np.ndarray] = {}
+        for k in np.unique(seg):
+            sel = seg == k
+            p = self.pvec_after(self.events[k - 1] if k > 0 else None)
+            part = derived_series(self.t[sel], self.y[sel], self.contacts[sel], p)
+            for name, v in part.items():
+                if name not in out:
+                    out[name] = np.empty(self.t.shape, dtype=v.dtype)
+                out[name][sel] = v
+        return out
 
 
 def _encode(model: Model, parts: Any) -> int:

@@ -29,14 +29,19 @@ from fowalk.model.interface import Model, ModelParams
 from fowalk.model.registry import model_of
 from fowalk.sim.engine.kernels import compiled_kernels
 from fowalk.sim.engine.tables import (
+    G_HEIGHTS,
+    G_NONE,
+    G_TERRAIN,
     OUTCOMES,
     R_END,
     R_SOLVER,
     R_STRIDES,
+    R_TERRAIN_FACE,
+    R_TERRAIN_ITER,
     R_ZENO_CHAIN,
     R_ZENO_EVENTS,
 )
-from fowalk.sim.ground import batch_heights, ground_for
+from fowalk.sim.ground import TERRAIN_MAX_ITER, Ground, GroundError, batch_heights, ground_for
 from fowalk.sim.results import (
     Event,
     Outcome,
@@ -105,6 +110,21 @@ def _pvec(pvec: Any, model: Model) -> np.ndarray:
     return v
 
 
+def _ground_args(g: Ground | None) -> tuple[int, np.ndarray, np.ndarray]:
+    """``_k_run``'s ground arguments ``(gmode, gx, gz)`` for a ground of
+    :func:`~fowalk.sim.ground.ground_for` (None: flat)."""
+    if g is None:
+        return G_NONE, np.zeros(1), np.zeros(1)
+    if g.heights is not None:
+        return G_HEIGHTS, np.zeros(1), np.concatenate([[0.0], g.heights])
+    if g.table is None:
+        raise GroundError(
+            "ground is a Python function z = f(x), which the compiled engine cannot call; give "
+            "it as a table (Ground.from_profile(xs, zs)) or use engine='reference'"
+        )
+    return G_TERRAIN, np.ascontiguousarray(g.table[0]), np.ascontiguousarray(g.table[1])
+
+
 def _message(reason: int, status: Outcome, t: float, t_end: float, info: float,
              max_strides: Any, events: list[Event], b: Any) -> str:  # fmt: skip
     """The run's message, as the reference engine words it."""
@@ -116,6 +136,12 @@ def _message(reason: int, status: Outcome, t: float, t_end: float, info: float,
         return f"zeno at t = {t:.6f} s: {int(info)} events within one stride time"
     if reason == R_ZENO_CHAIN:
         return f"zeno at t = {t:.6f} s: endless chain of simultaneous events"
+    if reason == R_TERRAIN_FACE:
+        return (f"fell at t = {t:.6f} s: the swing foot met the terrain at x = {info:.6f} m "
+                "below its height")  # fmt: skip
+    if reason == R_TERRAIN_ITER:
+        return (f"solver failure at t = {t:.6f} s: the terrain landing height did not converge "
+                f"in {TERRAIN_MAX_ITER} iterations (x = {info:.6f} m)")  # fmt: skip
     if reason == R_SOLVER:
         return f"solver failure at t = {info}: Required step size is less than spacing " + (
             "between numbers."
@@ -182,8 +208,7 @@ def simulate_fast(
     """
     model = model_of(params)
     g = ground_for(model, ground)
-    if g is not None:
-        raise NotImplementedError("uneven ground is not implemented yet")
+    gargs = _ground_args(g)
     k = compiled_kernels(model)
     b = k.bound
     p = np.array(params.vector(), dtype=float)  # writable copy: one compiled signature
@@ -191,7 +216,7 @@ def simulate_fast(
     t_end = float(t0) + float(duration)
     res = k._k_run(p, _breaks(b, p), y, mode, float(t0), t_end, float(rtol), float(atol),
                    float(max_step), float(sample_dt), -1 if max_strides is None
-                   else int(max_strides), True, 0, model.n_state)  # fmt: skip
+                   else int(max_strides), True, 0, model.n_state, *gargs)  # fmt: skip
     (st, reason, t, _, _, n_steps, _, info, s_t, s_y, s_m, e_t, e_i, e_yb, e_ya, e_v) = res[:16]
     status = OUTCOMES[st]
     # Python-side conversion in bulk (tolist, decoded modes by index, row views of the
@@ -200,24 +225,19 @@ def simulate_fast(
     names = (*b.names, b.switch_name)
     dec = b.decoded
     events = [
-        Event(te, leg, names[g], dec[mb], dec[ma], yb, ya, gv, rel, mb, ma)
-        for te, (leg, g, mb, ma), yb, ya, (gv, rel) in zip(
+        Event(te, leg, names[gi], dec[mb], dec[ma], yb, ya, gv, rel, mb, ma)
+        for te, (leg, gi, mb, ma), yb, ya, (gv, rel) in zip(
             e_t.tolist(), e_i.tolist(), e_yb, e_ya, e_v.tolist(), strict=True
         )
     ]
+    if g is not None:  # the ground slots after each event
+        for e, row in zip(events, res[20].tolist(), strict=True):
+            object.__setattr__(e, "ground_slots", tuple(row))
     message = _message(reason, status, t, t_end, info, max_strides, events, b)
     modes = s_m.copy()
     return SimResult(status, message, s_t.copy(), s_y.copy(),
                      b.decode_table[modes].astype(np.int8), tuple(events), params, int(n_steps),
-                     engine="fast", modes=modes, ground=g,
-                     footholds=_footholds(model, events))  # fmt: skip
-
-
-def _footholds(model: Model, events: Sequence[Event]) -> int:
-    """Foothold transitions in an event log (the model's ``FOOTHOLDS``; the terminal event
-    of a fall is logged with an unchanged mode and is not one)."""
-    fh = model.footholds
-    return sum(1 for e in events if e.name in fh and e.mode_before != e.mode_after)
+                     engine="fast", modes=modes, ground=g, footholds=int(res[19]))  # fmt: skip
 
 
 def _speed_index(model: Model) -> int | None:
@@ -358,9 +378,7 @@ def strides_fast(
     StridesResult
     """
     m, p = _model_and_pvec(pvec, model)
-    g = ground_for(m, ground)
-    if g is not None:
-        raise NotImplementedError("uneven ground is not implemented yet")
+    gargs = _ground_args(ground_for(m, ground))
     if model_code is not None:
         code = m.variants.index(model_code) if isinstance(model_code, str) else int(model_code)
         if code != m.variant(p):
@@ -381,7 +399,7 @@ def strides_fast(
         max_time = 3.0 * float(bind(m).zeno_period(p)) * (int(n_strides) + 2)
     res = k._k_run(p, _breaks(b, p), y, mode, float(t0), float(t0) + float(max_time),
                    float(rtol), float(atol), float(max_step), 1.0, -1, False,
-                   int(n_strides) + 1, m.n_state if ledger else _n_dyn(m))  # fmt: skip
+                   int(n_strides) + 1, m.n_state if ledger else _n_dyn(m), *gargs)  # fmt: skip
     sec_t, sec_y, sec_m = res[16], res[17], res[18]
     dt = np.diff(sec_t)
     xi = _speed_index(m)
@@ -399,11 +417,7 @@ def strides_fast(
         n_steps=int(res[5]),
         section_modes=sec_m.copy(),
         event_names=tuple(names[g] for g in res[12][:, 1].tolist()),
-        footholds=sum(
-            1
-            for i in res[12][:, 1].tolist()
-            if i < len(b.guards) and b.guards[i].kind == "transition" and b.names[i] in m.footholds
-        ),
+        footholds=int(res[19]),
     )
 
 
@@ -585,8 +599,11 @@ def simulate_batch(
         raise ValueError(f"y0s has shape {y0s.shape}; expected (N, {n_state}) with N >= 1")
     m, pmat = _param_matrix(params_or_list, nb)
     gmat = batch_heights(ground, nb, m)
-    if gmat is not None:
-        raise NotImplementedError("uneven ground is not implemented yet")
+    if gmat is None:
+        gmode, gmat = G_NONE, np.zeros((1, 1))
+    else:  # (0, z_1, .., z_M) per run
+        gmode = G_HEIGHTS
+        gmat = np.ascontiguousarray(np.concatenate([np.zeros((nb, 1)), gmat], axis=1))
     pmat = np.array(pmat, dtype=float, order="C")
     k = compiled_kernels(m)
     b = k.bound
@@ -609,9 +626,11 @@ def simulate_batch(
     out_m = np.full((nb, K + 1), -1, dtype=np.int64)
     out_status = np.zeros(nb, dtype=np.int64)
     out_n = np.zeros(nb, dtype=np.int64)
+    out_fh = np.zeros(nb, dtype=np.int64)
     args = (pmat, bmat, np.ascontiguousarray(y0s), c0, float(t0), float(t0) + float(max_time),
             float(rtol), float(atol), float(max_step), K + 1,
-            m.n_state if ledger else _n_dyn(m), out_t, out_y, out_m, out_status, out_n)  # fmt: skip
+            m.n_state if ledger else _n_dyn(m), out_t, out_y, out_m, out_status, out_n, gmode,
+            gmat, out_fh)  # fmt: skip
     n_threads = (os.cpu_count() or 1) if n_jobs in (-1, None) else max(1, int(n_jobs))
     n_threads = min(n_threads, nb)
     if n_threads == 1:
@@ -629,7 +648,7 @@ def simulate_batch(
     speeds = np.diff(out_y[:, :, xi], axis=1) / dt if xi is not None else np.full(dt.shape, np.nan)
     dec = np.concatenate([b.decode_table, np.full((1, b.decode_table.shape[1]), -1)])
     contacts = dec[out_m]  # a missing section (-1) reads the last row: -1
-    return BatchResult(out_y, out_status, speeds, dt, out_t, contacts, out_n, out_m)
+    return BatchResult(out_y, out_status, speeds, dt, out_t, contacts, out_n, out_m, out_fh)
 
 
 def _first_model(params_or_list: Any) -> Model:

@@ -37,10 +37,15 @@ import numpy as np
 
 from fowalk.model.backend import K_FELL, K_NONPHYSICAL, K_TRANSITION
 from fowalk.sim.engine.tables import (
+    G_HEIGHTS,
+    G_NONE,
+    G_TERRAIN,
     R_END,
     R_GUARD,
     R_SOLVER,
     R_STRIDES,
+    R_TERRAIN_FACE,
+    R_TERRAIN_ITER,
     R_ZENO_CHAIN,
     R_ZENO_EVENTS,
     ST_FELL,
@@ -50,6 +55,7 @@ from fowalk.sim.engine.tables import (
     ST_ZENO,
     dop853_tableau,
 )
+from fowalk.sim.ground import TERRAIN_MAX_ITER, TERRAIN_TOL
 from fowalk.sim.results import EVENT_TIME_TOL, ZERO_GUARD_TOL
 
 __all__ = ["compiled_kernels"]
@@ -65,8 +71,9 @@ ERR_EXP = -1.0 / 8.0
 # plain Python for debugging (``compiled_kernels(model, "python")``).
 flow = guard_value = guard_armed = reset_into = guard_values = next_break = None
 stored_energy = zeno_period = max_events_of = switch_time = switch_before = None
+foothold_x = None
 G_N = G_ID = G_LEG = G_KIND = G_CHAIN = G_ARMED = IN_MODE = TR_NEXT = TR_RESET = None
-IS_STRIDE = None
+IS_STRIDE = IS_FOOTHOLD = GS_N = GS_IDX = GS_LEG = GS_REL = GS_ASSIGN = None
 N_STATE = NG = N_GUARDS = VARIANT_PARAM = 0
 DA = DB = DC = DE3 = DE5 = DD = None
 
@@ -623,8 +630,91 @@ def _k_switch_energy(t, y, p, p_before, mode):
     return stored_energy(t, y, p_before, mode) - stored_energy(t, y, p, mode)
 
 
+def _k_height(gz, k):
+    """``z_k`` (m) of the foothold table ``gz = (0, z_1, .., z_M)``: the last beyond it."""
+    return gz[min(k, gz.shape[0] - 1)]
+
+
+def _k_ground_start(p, gmode, gz):
+    """The ground slots at the start (``fowalk.sim.ground.start_slot_values``): 0 if
+    absolute, ``z_1 - z_0`` if relative (0 for a terrain)."""
+    for s in range(GS_N[0]):
+        rel = GS_REL[s] != 0 and gmode == G_HEIGHTS
+        p[GS_IDX[s]] = _k_height(gz, 1) if rel else 0.0
+
+
+def _k_ground_assign(gid, leg, p, k, z_k, gmode, gz):
+    """After the transition of ``gid`` (``ReferenceRun.assign_ground``; ``k`` footholds
+    landed, counting this one): a landing sets ``z_k``, then the slots that ``gid``
+    assigns get ``z_{k+1}`` (relative: ``- z_k``; a terrain: ``z_k``, or 0, until the
+    landing finds it). Returns ``z_k``."""
+    if IS_FOOTHOLD[gid] != 0:
+        if gmode == G_HEIGHTS:
+            z_k = _k_height(gz, k)
+        else:
+            for s in range(GS_N[0]):
+                if GS_LEG[s] == -1 or GS_LEG[s] == leg:
+                    z_k = p[GS_IDX[s]] + (z_k if GS_REL[s] != 0 else 0.0)
+                    break
+    for s in range(GS_N[0]):
+        if GS_ASSIGN[s, gid] != 0:
+            if gmode == G_HEIGHTS:
+                z1 = _k_height(gz, k + 1)
+                p[GS_IDX[s]] = z1 - z_k if GS_REL[s] != 0 else z1
+            else:
+                p[GS_IDX[s]] = 0.0 if GS_REL[s] != 0 else z_k
+    return z_k
+
+
+def _k_log_ground(e_g, n, p):
+    """Row ``n`` of the ground-slot log (grown as needed): the slots after event ``n``."""
+    e_g = _k_reserve2(e_g, n + 1)
+    for s in range(GS_N[0]):
+        e_g[n, s] = p[GS_IDX[s]]
+    return e_g
+
+
+def _k_settle(n_f, fired_j, fired_t, n_a, a_code, a_leg, g_prev, gk, tg, yg, mode, p, F,
+              y_old, t_old, h, tmp, yy, z_k, gx, gz, it):  # fmt: skip
+    """The terrain iteration of a step's first landing (``ReferenceRun.settle_terrain``;
+    the terrain is the table ``np.interp(x, gx, gz)``). Returns the crossings' number,
+    0 (go on) or a reason (``R_TERRAIN_FACE``, ``R_TERRAIN_ITER``), the landing x and the
+    iteration count."""
+    x = 0.0
+    while n_f > 0:
+        j0 = fired_j[0]
+        g = a_code[j0]
+        if IS_FOOTHOLD[g] == 0:
+            break
+        leg = a_leg[j0]
+        _k_dense(F, y_old, t_old, h, fired_t[0], yy)
+        x = foothold_x(fired_t[0], yy, p, leg)
+        z = np.interp(x, gx, gz)  # allocates (a 0-d array): _k_settle runs with the NRT
+        change = False
+        rising = False
+        for s in range(GS_N[0]):
+            if GS_LEG[s] == -1 or GS_LEG[s] == leg:
+                v = z - z_k if GS_REL[s] != 0 else z
+                if abs(v - p[GS_IDX[s]]) > TERRAIN_TOL:
+                    change = True
+                    rising = rising or v > p[GS_IDX[s]]
+                    p[GS_IDX[s]] = v
+        if not change:
+            break
+        it += 1
+        if it > TERRAIN_MAX_ITER:
+            return n_f, R_TERRAIN_ITER, x, it
+        guard_values(t_old, y_old, p, mode, n_a, a_code, g_prev)
+        if rising and g_prev[j0] <= 0.0:
+            return n_f, R_TERRAIN_FACE, x, it
+        _k_check_vals(tg, yg, p, mode, n_a, a_code, gk, 1, 5)
+        n_f = _k_locate(n_a, a_code, g_prev, gk, tg, mode, p, F, y_old, t_old, h, tmp,
+                        fired_j, fired_t)  # fmt: skip
+    return n_f, 0, x, it
+
+
 def _k_run(p, breaks, y0, mode0, t0, t_end, rtol, atol, max_step, sample_dt, max_strides,
-           record, max_sections, n_err):  # fmt: skip
+           record, max_sections, n_err, gmode, gx, gz):  # fmt: skip
     """The event-driven simulation (``ReferenceRun.run``, mirrored).
 
     ``max_strides < 0``: no stride limit; ``max_sections > 0``: also stop once that many
@@ -632,9 +722,18 @@ def _k_run(p, breaks, y0, mode0, t0, t_end, rtol, atol, max_step, sample_dt, max
     ``record``: store the uniform output samples and both sides of every event.
     ``n_err``: the state components under error control (``N_STATE``: all, as the
     reference engine; fewer: the model's dynamic entries ``N_DYN``, the walker's ledger
-    quadratures left out).
+    quadratures left out). ``gmode``: the ground (``G_NONE``: flat, ``p`` untouched;
+    ``G_HEIGHTS``: footholds ``gz = (0, z_1, .., z_M)``; ``G_TERRAIN``: the table ``gx,
+    gz``); the ground slots live in a copy of ``p``.
     """
     n = N_STATE
+    if gmode != G_NONE:
+        p = p.copy()
+        _k_ground_start(p, gmode, gz)
+    n_fh = 0  # foothold transitions taken
+    z_k = 0.0  # height (m) of the current foothold
+    it = 0  # terrain iterations of the coming landing
+    e_g = np.empty((64 if record and gmode != G_NONE else 1, max(GS_N[0], 1)))
     variant = int(p[VARIANT_PARAM]) if VARIANT_PARAM >= 0 else 0
     T = zeno_period(p)
     max_events = max_events_of(p)
@@ -710,11 +809,15 @@ def _k_run(p, breaks, y0, mode0, t0, t_end, rtol, atol, max_step, sample_dt, max
     switch_before(p, p_before)
     while initial or t < t_end - 1e-12:
         if abs(t - t_switch) <= 1e-9:
+            for s in range(GS_N[0] if gmode != G_NONE else 0):
+                p_before[GS_IDX[s]] = p[GS_IDX[s]]  # the ground as it is now
             e_t, e_i, e_yb, e_ya, e_v = _k_log_event(
                 e_t, e_i, e_yb, e_ya, e_v, n_e, t, -1, N_GUARDS, mode, mode, y, y, 0.0,
                 _k_switch_energy(t, y, p, p_before, mode)
             )  # fmt: skip
             n_e += 1
+            if record and gmode != G_NONE:
+                e_g = _k_log_ground(e_g, n_e - 1, p)
             t_switch = np.inf
         tb = min(next_break(t, y, p, mode, breaks), t_end)
         if initial:
@@ -789,6 +892,24 @@ def _k_run(p, breaks, y0, mode0, t0, t_end, rtol, atol, max_step, sample_dt, max
                     _k_check_vals(tg, yg, p, mode, n_a, a_code, gk, 1, 4)
                 n_f = _k_locate(n_a, a_code, g_prev, gk, tg, mode, p, F, y_old, t_old, h, tmp,
                                 fired_j, fired_t)  # fmt: skip
+                if gmode == G_TERRAIN and n_f > 0:
+                    n_f, why, info, it = _k_settle(n_f, fired_j, fired_t, n_a, a_code, a_leg,
+                                                   g_prev, gk, tg, yg, mode, p, F, y_old, t_old,
+                                                   h, tmp, yy, z_k, gx, gz, it)  # fmt: skip
+                    if why != 0:
+                        status = ST_FELL if why == R_TERRAIN_FACE else ST_SOLVER
+                        reason = why
+                        t = fired_t[0]
+                        if why == R_TERRAIN_FACE:
+                            j0 = fired_j[0]
+                            e_t, e_i, e_yb, e_ya, e_v = _k_log_event(
+                                e_t, e_i, e_yb, e_ya, e_v, n_e, t, a_leg[j0], a_code[j0],
+                                mode, mode, yy, yy, g_prev[j0], 0.0
+                            )  # fmt: skip
+                            n_e += 1
+                            if record:
+                                e_g = _k_log_ground(e_g, n_e - 1, p)
+                        break
                 te = fired_t[0] if n_f > 0 else t_new
                 if record and next_sample <= te:
                     s_t, s_y, s_c, n_s, next_sample = _k_record_grid(
@@ -845,6 +966,8 @@ def _k_run(p, breaks, y0, mode0, t0, t_end, rtol, atol, max_step, sample_dt, max
                             pv[m], 0.0
                         )  # fmt: skip
                         n_e += 1
+                        if record and gmode != G_NONE:
+                            e_g = _k_log_ground(e_g, n_e - 1, p)
                         ended = True
                         break
                 if ended:
@@ -857,11 +980,18 @@ def _k_run(p, breaks, y0, mode0, t0, t_end, rtol, atol, max_step, sample_dt, max
                     code = pc[m]
                     mb = mode
                     mode, released = _k_apply_reset(te, yy, p, variant, code, mode, y_pre)
+                    n_fh += IS_FOOTHOLD[code]
+                    if gmode != G_NONE:
+                        z_k = _k_ground_assign(code, leg, p, n_fh, z_k, gmode, gz)
+                        if IS_FOOTHOLD[code] != 0:
+                            it = 0
                     e_t, e_i, e_yb, e_ya, e_v = _k_log_event(
                         e_t, e_i, e_yb, e_ya, e_v, n_e, te, leg, code, mb, mode, y_pre, yy, pv[m],
                         released
                     )  # fmt: skip
                     n_e += 1
+                    if record and gmode != G_NONE:
+                        e_g = _k_log_ground(e_g, n_e - 1, p)
                     if IS_STRIDE[code] != 0:
                         n_strides += 1
                         if max_sections <= 0 or n_sec < max_sections:
@@ -929,18 +1059,24 @@ def _k_run(p, breaks, y0, mode0, t0, t_end, rtol, atol, max_step, sample_dt, max
         sec_t[:n_sec],
         sec_y[:n_sec],
         sec_c[:n_sec],
+        n_fh,
+        e_g[: n_e if record and gmode != G_NONE else 0],
     )
 
 
 def _k_batch(pmat, bmat, y0s, m0, t0, t_end, rtol, atol, max_step, n_sec, n_err, out_t, out_y,
-             out_m, out_status, out_n, lo, hi):  # fmt: skip
-    """``_k_run`` for rows ``lo..hi-1`` of ``y0s`` (sections only); compiled ``nogil``."""
+             out_m, out_status, out_n, gmode, gmat, out_fh, lo, hi):  # fmt: skip
+    """``_k_run`` for rows ``lo..hi-1`` of ``y0s`` (sections only); compiled ``nogil``.
+    ``gmat``: the foothold table ``(0, z_1, .., z_M)`` of each run (one row: shared)."""
     p_step = 0 if pmat.shape[0] == 1 else 1
+    g_step = 0 if gmat.shape[0] == 1 else 1
+    gx = np.zeros(1)
     for b in range(lo, hi):
         ip = b * p_step
         res = _k_run(pmat[ip], bmat[ip], y0s[b], m0[b], t0, t_end, rtol, atol, max_step, 1.0,
-                     -1, False, n_sec, n_err)  # fmt: skip
+                     -1, False, n_sec, n_err, gmode, gx, gmat[b * g_step])  # fmt: skip
         out_status[b] = res[0]
+        out_fh[b] = res[19]
         st = res[16]
         sy = res[17]
         sm = res[18]
@@ -982,20 +1118,28 @@ _KERNEL_NAMES = (
     "_k_apply_reset",
     "_k_zeno_window",
     "_k_switch_energy",
+    "_k_height",
+    "_k_ground_start",
+    "_k_ground_assign",
+    "_k_log_ground",
+    "_k_settle",
     "_k_run",
     "_k_batch",
 )
 #: The kernels that allocate arrays (the rest are compiled without the NRT).
 _NRT_KERNELS = frozenset(("_k_reserve1", "_k_reserve2", "_k_log_event", "_k_record",
-                          "_k_record_grid", "_k_run", "_k_batch"))  # fmt: skip
+                          "_k_record_grid", "_k_log_ground", "_k_settle", "_k_run",
+                          "_k_batch"))  # fmt: skip
 #: Kernel global -> name in the bound model's namespace.
 _MODEL_NAMES = {"flow": "flow", "guard_value": "guard_value", "guard_armed": "guard_armed",
                 "reset_into": "reset_into", "guard_values": "guard_values",
                 "next_break": "next_break", "stored_energy": "stored_energy",
                 "zeno_period": "zeno_period", "max_events_of": "max_events",
-                "switch_time": "switch_time", "switch_before": "switch_before"}  # fmt: skip
+                "switch_time": "switch_time", "switch_before": "switch_before",
+                "foothold_x": "foothold_x"}  # fmt: skip
 _TABLES = ("G_N", "G_ID", "G_LEG", "G_KIND", "G_CHAIN", "G_ARMED", "IN_MODE", "TR_NEXT",
-           "TR_RESET", "IS_STRIDE")  # fmt: skip
+           "TR_RESET", "IS_STRIDE", "IS_FOOTHOLD", "GS_N", "GS_IDX", "GS_LEG", "GS_REL",
+           "GS_ASSIGN")  # fmt: skip
 
 
 def compiled_kernels(model: Any = None, backend_name: str = "numba") -> types.SimpleNamespace:

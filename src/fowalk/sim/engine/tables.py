@@ -24,6 +24,12 @@ OUTCOMES: tuple[Outcome, ...] = tuple(Outcome)
 ST_OK, ST_FELL, ST_NONPHYSICAL, ST_ZENO, ST_SOLVER = range(5)
 # Reasons (for the message): how the run ended.
 R_END, R_STRIDES, R_ZENO_EVENTS, R_ZENO_CHAIN, R_SOLVER, R_GUARD = range(6)
+# ... on uneven ground: a landing on a rising face of the terrain (a fall), a terrain
+# landing height that did not converge (a solver failure); ``info`` is the landing x (m).
+R_TERRAIN_FACE, R_TERRAIN_ITER = 6, 7
+# The ground of a run (``_k_run``'s ``gmode``): none (flat: the parameters are not
+# touched), foothold heights, a piecewise-linear terrain table.
+G_NONE, G_HEIGHTS, G_TERRAIN = range(3)
 
 
 def guard_tables(model: Any = None) -> dict[str, np.ndarray]:
