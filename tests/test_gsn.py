@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from fowalk.robustness.gsn import GSNStatus, gait_sensitivity, h2_norm
+from fowalk.robustness.gsn import GSNStatus, gait_sensitivity, gsn_monte_carlo, h2_norm
 
 
 # -- h2_norm ------------------------------------------------------------------------------
@@ -148,3 +148,25 @@ def test_rimless_wheel_push_column_follows_energy_and_impact():
     # central differences at 1e-5 m/s of strides at rtol 1e-11: ~1e-8 absolute
     assert r.B[k, 0] == pytest.approx(expected, abs=1e-7)
     assert abs(r.B[r.coordinates.index("THETA"), 0]) < 1e-8  # the impact sets theta
+
+
+# -- Monte Carlo: walkers on random ground against the predicted variances ---------------
+def _check_agrees(chk, k=3.0):
+    # each walker's mean squared deviation over its iterations, averaged over independent
+    # walkers: the standard error is their spread / sqrt(N); a linear prediction that is
+    # right lies within 3 of them (0.3 % of checks fail by chance per indicator)
+    assert chk.falls == 0, chk.message
+    for name, z in chk.z_scores.items():
+        assert abs(z) <= k, (name, chk.predicted[name], chk.simulated[name], chk.stderr[name])
+
+
+@pytest.mark.slow
+def test_case2_variances_match_the_prediction():
+    from fowalk.model.params import preset
+
+    p = preset("case2")
+    r = gait_sensitivity(p, fp="on")
+    assert r.status is GSNStatus.OK and "ground_l" in r.inputs, r.message
+    chk = gsn_monte_carlo(p, r, sigma=1e-3, n_walkers=200, n_steps=12, seed=5)
+    assert set(chk.predicted) == {"stride_time", "stride_length", "speed"}
+    _check_agrees(chk)
