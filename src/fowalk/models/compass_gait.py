@@ -53,6 +53,18 @@ foot constraint to rounding (``docs/validation.md``).
 Every state after a strike has ``st + sw = 2 gamma``, so the full-state step map has one
 structural zero multiplier; section ``"heel_strike"`` drops ``SWING`` (the lift restores it)
 and carries the three that matter.
+
+**Steps.** On uneven ground every foothold is the slope raised (or lowered) by a height:
+the field ``step_height_m`` is the vertical height of the next foothold above the stance
+foot's, set per step by the engines (``GROUND``). A vertical rise ``h`` of a line of slope
+``gamma`` moves it ``h cos(gamma)`` along the normal, so the swing foot lands where its
+height above the stance foot's slope line, ``l (cos(st - gamma) - cos(sw - gamma))``, is ``h
+cos(gamma)`` (:func:`heel_strike`). The impact law is the same on a step: the momentum
+balances see the configuration only up to a rotation of the whole biped (an impulse does
+not see gravity), so only through the angle between the legs, ``cos 2alpha = cos(st -
+sw)``, whether or not the legs are symmetric about the normal; and the foot's advance along
+the slope is already written for any configuration. The section lifts assume the slope
+(``st + sw = 2 gamma`` after a strike).
 """
 
 from __future__ import annotations
@@ -99,6 +111,10 @@ class Params(ModelParams):
     gravity_mps2: float = param(9.81, unit="m/s^2", range=(0.0, 100.0), open_lo=True,
                                 doc="gravitational acceleration g",
                                 source="Drake examples/compass_gait default")  # fmt: skip
+    step_height_m: float = param(0.0, unit="m", range=(-0.5, 0.5),
+                                 doc="height of the next foothold relative to the stance "
+                                 "foot; set per step by the engine on uneven ground",
+                                 source="0: flat ground")  # fmt: skip
 
 
 P = param_index(Params)
@@ -151,10 +167,25 @@ def flow(t, y, p, mode):
     )
 
 
+def swing_foot_height(t, y, p):
+    """Height (m) of the swing foot above the next foothold, along the slope normal: ``l
+    (cos(st - gamma) - cos(sw - gamma))`` above the stance foot's slope line, less ``h
+    cos(gamma)`` for the next foothold ``h = step_height_m`` higher (module docstring)."""
+    g = p[P.slope_rad]
+    above = cos(y[State.STANCE] - g) - cos(y[State.SWING] - g)
+    return (p[P.a_m] + p[P.b_m]) * above - p[P.step_height_m] * cos(g)
+
+
 def heel_strike(t, y, p):
     """``2 gamma - st - sw`` (rad): zero where the swing foot is on the slope with the legs
-    symmetric about its normal; positive in the late swing, negative at the strike."""
-    return 2.0 * p[P.slope_rad] - y[State.STANCE] - y[State.SWING]
+    symmetric about its normal; positive in the late swing, negative at the strike.
+
+    On a step (``step_height_m != 0``) the guard is :func:`swing_foot_height`. On the slope
+    that is ``-2 l sin((st + sw) / 2 - gamma) sin((st - sw) / 2)``, whose late-swing zero
+    (``st > sw``) is the zero of ``2 gamma - st - sw``, positive before it in both forms.
+    """
+    flat = 2.0 * p[P.slope_rad] - y[State.STANCE] - y[State.SWING]
+    return where(p[P.step_height_m] == 0.0, flat, swing_foot_height(t, y, p))
 
 
 def swing_foot_ahead(t, y, p):
@@ -164,7 +195,8 @@ def swing_foot_ahead(t, y, p):
     g = p[P.slope_rad]
     st, sw = y[State.STANCE], y[State.SWING]
     ahead = sin(st - g) - sin(sw - g)
-    above = cos(st - g) - cos(sw - g)
+    # Above the next foothold (on a step: above the stance foot's slope line less the step).
+    above = where(p[P.step_height_m] == 0.0, cos(st - g) - cos(sw - g), swing_foot_height(t, y, p))
     return where(ahead > 0.0, where(above > 0.0, 1.0, 0.0), 0.0)
 
 
@@ -194,8 +226,20 @@ def reset_heel_strike(t, y, p):
     det = q11 * q22 - q12 * q21
     ns = (q22 * h1 - q12 * h2) / det  # the new non-support (swing) leg
     sp = (q11 * h2 - q21 * h1) / det  # the new support (stance) leg
-    step = l * (sin(st - p[P.slope_rad]) - sin(sw - p[P.slope_rad]))
-    return (sw, st, sp, ns, y[State.FOOT_S] + step)
+    return (sw, st, sp, ns, y[State.FOOT_S] + foot_advance(t, y, p))
+
+
+def foot_advance(t, y, p):
+    """Distance along the slope (m) from the stance foot to the swing foot, ``l (sin(st -
+    gamma) - sin(sw - gamma))``: the foot's position projected on the slope, for any
+    configuration (on a step too)."""
+    g = p[P.slope_rad]
+    return (p[P.a_m] + p[P.b_m]) * (sin(y[State.STANCE] - g) - sin(y[State.SWING] - g))
+
+
+def foothold_x(t, y, p, leg):
+    """Position along the slope (m) of the foot about to land (just before the strike)."""
+    return y[State.FOOT_S] + foot_advance(t, y, p)
 
 
 GUARDS = {

@@ -58,6 +58,14 @@ gives a starting point for either on any small slope: ``find_orbit(params,
 section="heel_strike", z0=gait_guess(params, "short"))`` finds the short-period gait;
 :func:`start` (the default start of a run) is near the long-period one. ``docs/validation.md``
 compares all of this with the paper and the authors' code.
+
+**Steps.** On uneven ground every foothold is the slope raised (or lowered) by a height:
+the field ``step_height`` is the vertical height (``l``) of the next foothold above the
+stance foot's, set per step by the engines (``GROUND``). A vertical rise ``h`` of a line of
+slope ``gamma`` moves it ``h cos(gamma)`` along the normal, so the swing foot lands where its
+height above the stance foot's slope line is ``h cos(gamma)`` (:func:`heel_strike`), and the
+impact above holds with the angle between the legs ``phi-`` in place of ``2 theta-``
+(:func:`reset_heel_strike`). ``step_height = 0`` uses the expressions above as they are.
 """
 
 from __future__ import annotations
@@ -91,6 +99,12 @@ class Params(ModelParams):
     slope_rad: float = param(
         0.009, unit="rad", range=(0.0, 0.1), doc="slope angle gamma",
         source="Garcia et al. 1998, the slope of their published gaits",
+    )  # fmt: skip
+    step_height: float = param(
+        0.0, unit="l", range=(-0.5, 0.5),
+        doc="height of the next foothold relative to the stance foot (leg lengths); set "
+        "per step by the engine on uneven ground",
+        source="0: flat ground",
     )  # fmt: skip
 
 
@@ -131,10 +145,27 @@ def flow(t, y, p, mode):
     return (thd, thdd, y[State.PHI_DOT], phdd, 0.0 * thd)
 
 
+def swing_foot_height(t, y, p):
+    """Height (``l``) of the swing foot above the next foothold, along the slope normal.
+
+    The swing foot is ``cos(theta) - cos(theta - phi)`` above the stance foot's slope line
+    (:func:`swing_foot_ahead`); the next foothold's line is the slope
+    raised by ``h = step_height`` vertically, which is ``h cos(gamma)`` along the normal.
+    """
+    th, ph = y[State.THETA], y[State.PHI]
+    return cos(th) - cos(th - ph) - p[P.step_height] * cos(p[P.slope_rad])
+
+
 def heel_strike(t, y, p):
     """``2 theta - phi``: zero where the swing foot is on the slope with the legs symmetric
-    about the normal; positive in the late swing, negative at the strike."""
-    return 2.0 * y[State.THETA] - y[State.PHI]
+    about the normal; positive in the late swing, negative at the strike.
+
+    On a step (``step_height != 0``) the guard is :func:`swing_foot_height`. On the slope
+    that is ``-2 sin(theta - phi / 2) sin(phi / 2)``, whose late-swing zero (``phi < 0``) is
+    the zero of ``2 theta - phi``, positive before it in both forms.
+    """
+    flat = 2.0 * y[State.THETA] - y[State.PHI]
+    return where(p[P.step_height] == 0.0, flat, swing_foot_height(t, y, p))
 
 
 def swing_foot_ahead(t, y, p):
@@ -148,7 +179,8 @@ def swing_foot_ahead(t, y, p):
     """
     th, ph = y[State.THETA], y[State.PHI]
     ahead = sin(th - ph) - sin(th)
-    above = cos(th) - cos(th - ph)
+    # Above the next foothold (on a step: above the stance foot's slope line less the step).
+    above = where(p[P.step_height] == 0.0, cos(th) - cos(th - ph), swing_foot_height(t, y, p))
     return where(ahead > 0.0, where(above > 0.0, 1.0, 0.0), 0.0)
 
 
@@ -159,10 +191,35 @@ def hip_height(t, y, p):
 
 def reset_heel_strike(t, y, p):
     """The impact with the leg swap (module docstring); the stance foot moves to the old
-    swing foot, ``-2 sin(theta-)`` further along the slope."""
-    th, thd = y[State.THETA], y[State.THETA_DOT]
-    c = cos(2.0 * th)
-    return (-th, c * thd, -2.0 * th, c * (1.0 - c) * thd, y[State.FOOT_S] - 2.0 * sin(th))
+    swing foot, ``-2 sin(theta-)`` further along the slope.
+
+    On a step the legs are not symmetric about the normal at the strike, and the general
+    form is used: the new stance leg is the old swing leg, ``theta+ = theta- - phi-`` from
+    the normal (the footholds' lines are parallel, so the normal is the same), the angle
+    between the legs changes sign, ``phi+ = -phi-``, and the foot advances by ``sin(theta-
+    - phi-) - sin(theta-)`` (the swing foot's distance ahead along the slope). The
+    velocities follow from the same two momentum balances, which see the configuration only
+    up to a rotation of the whole walker (an impulse does not see gravity), so only through
+    the angle between the legs: ``cos(2 theta-)`` becomes ``cos(phi-)``. On the slope
+    ``phi- = 2 theta-`` and the two forms agree.
+    """
+    th, thd, ph = y[State.THETA], y[State.THETA_DOT], y[State.PHI]
+    flat = p[P.step_height] == 0.0
+    c = where(flat, cos(2.0 * th), cos(ph))
+    return (
+        where(flat, -th, th - ph),
+        c * thd,
+        where(flat, -2.0 * th, -ph),
+        c * (1.0 - c) * thd,
+        y[State.FOOT_S] + where(flat, -2.0 * sin(th), sin(th - ph) - sin(th)),
+    )
+
+
+def foothold_x(t, y, p, leg):
+    """Position along the slope (``l``) of the foot about to land (just before the
+    strike)."""
+    th, ph = y[State.THETA], y[State.PHI]
+    return y[State.FOOT_S] + sin(th - ph) - sin(th)
 
 
 GUARDS = {
@@ -248,11 +305,15 @@ def start(params: Params) -> tuple[float, np.ndarray, int]:
 
 def measures(result) -> dict[str, float]:
     """Nondimensional measures of the last step: ``step_time`` (``sqrt(l/g)``),
-    ``step_length`` (``l``, ``2 sin|theta-|`` at the strike) and ``speed`` (``sqrt(g
-    l)``)."""
+    ``step_length`` (``l``, ``2 sin|theta-|`` at the strike on the slope, the foot's
+    advance along it on steps) and ``speed`` (``sqrt(g l)``)."""
     ev = result.events_of("heel_strike")
     if len(ev) < 2:
         return {}
     dt = float(ev[-1].t - ev[-2].t)
     step = 2.0 * abs(math.sin(float(ev[-1].y_before[State.THETA])))
+    ground = getattr(result, "ground", None)
+    if result.params.step_height != 0.0 or not (ground is None or ground.is_flat):
+        # On steps the legs are not symmetric at the strike: the foot's advance.
+        step = float(ev[-1].y_after[State.FOOT_S] - ev[-1].y_before[State.FOOT_S])
     return {"step_time": dt, "step_length": step, "speed": step / dt}
