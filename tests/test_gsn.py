@@ -170,3 +170,22 @@ def test_case2_variances_match_the_prediction():
     chk = gsn_monte_carlo(p, r, sigma=1e-3, n_walkers=200, n_steps=12, seed=5)
     assert set(chk.predicted) == {"stride_time", "stride_length", "speed"}
     _check_agrees(chk)
+
+
+def test_rimless_wheel_ground_column_is_the_step_closed_form():
+    rw, p = _rimless()
+    r = gait_sensitivity(p, inputs=("ground",))
+    assert r.status is GSNStatus.OK and r.inputs == ("ground",), r.message
+    om = rw.closed_form(p)["omega_star"]
+    a = math.pi / p.n_spokes
+    # ground input e: the next foothold e higher, i.e. a drop h = -e (step_down's h)
+    h = 1e-4
+    dstep = -(rw.step_down(p, om, h) - rw.step_down(p, om, -h)) / (2 * h)
+    # the strike angle gamma + alpha + asin(h cos(gamma) / (2 l sin(alpha))) moves with
+    # the drop, and the new stance spoke is 2 alpha behind it
+    dtheta = -math.cos(p.slope_rad) / (2 * p.leg_length_m * math.sin(a))
+    i_om, i_th = r.coordinates.index("OMEGA"), r.coordinates.index("THETA")
+    # both are central differences (closed form at 1e-4: ~1e-9 truncation; strides at
+    # 1e-5 with rtol 1e-11: ~1e-7)
+    assert r.B[i_om, 0] == pytest.approx(float(dstep), abs=1e-6)
+    assert r.B[i_th, 0] == pytest.approx(dtheta, abs=1e-6)
