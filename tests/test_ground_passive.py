@@ -24,6 +24,7 @@ from fowalk.models import compass_gait as cg
 from fowalk.models import rimless_wheel as rw
 from fowalk.models import simplest_walker as sw
 from fowalk.sim.api import simulate
+from fowalk.sim.ground import Ground
 from fowalk.sim.results import Outcome
 
 TIGHT = dict(rtol=1e-12, atol=1e-12)
@@ -242,3 +243,66 @@ def test_small_steps_tend_to_flat(name: str) -> None:
         # location's ~1e-13 / h = 1e-6; 1e-3 of the largest leaves room for both
         assert np.abs(qu).max() < 1e3
         np.testing.assert_allclose(qu, qd, rtol=0, atol=1e-3 * np.abs(qu).max())
+
+
+# ---------------------------------------------------------------------------------------
+# Runs over a ground profile (the engines set the step field per step)
+# ---------------------------------------------------------------------------------------
+_MODELS = {
+    "rimless-wheel": (rw, "step_height_m", (0.01, -0.004, 0.006, 0.0, -0.008)),
+    "simplest-walker": (sw, "step_height", (0.0005, -0.0005, 0.0003, -0.0002)),
+    "compass-gait": (cg, "step_height_m", (0.003, -0.003, 0.002, 0.0, -0.002)),
+}
+
+
+def _start(mod, p):
+    if mod is rw:
+        return rw._lift([rw.closed_form(p)["omega_star"]], p)
+    return mod.start(p)
+
+
+@pytest.mark.parametrize("name", sorted(_MODELS))
+@pytest.mark.parametrize("engine", ENGINES)
+def test_heights_profile_equals_steps_with_the_field(name: str, engine: str) -> None:
+    """A run over ``Ground.steps(z)`` lands the same strikes as one run per step with the
+    field set to that step's ``z_{k+1} - z_k``; a profile of zeros is no ground, bit for
+    bit."""
+    mod, field, dz = _MODELS[name]
+    p = mod.Params()
+    t0, y0, m0 = _start(mod, p)
+    hits, _ = _steps(p, field, y0, t0, m0, dz, engine, **TIGHT)
+    kw = dict(engine=engine, t0=t0, duration=40.0, max_strides=len(dz) - 1, **TIGHT)
+    r = simulate(p, y0, m0, ground=Ground.steps(np.cumsum(dz)), **kw)
+    assert r.status is Outcome.OK, r.message
+    strikes = r.events_of("heel_strike")
+    assert len(strikes) == len(dz) == r.footholds
+    for a, b in zip(hits, strikes, strict=True):
+        # s, state: a run restarts the integrator at each strike as the per-step runs
+        # start theirs, but their first steps may differ; DOP853 at 1e-12 over a few
+        # steps leaves ~1e-11
+        assert abs(a.t - b.t) < 1e-9
+        np.testing.assert_allclose(a.y_after, b.y_after, rtol=0, atol=1e-9)
+    flat = simulate(p, y0, m0, **kw)
+    zero = simulate(p, y0, m0, ground=Ground.steps(np.zeros(len(dz))), **kw)
+    np.testing.assert_array_equal(zero.y, flat.y)
+    assert [(e.t, e.name) for e in zero.events] == [(e.t, e.name) for e in flat.events]
+
+
+def test_rimless_wheel_terrain_step_function_equals_heights() -> None:
+    """A terrain that is a step function of the distance along the slope (each tread
+    spanning one landing, edges half-way between landings) gives the run of the heights it
+    holds (reference engine: any callable): ``foothold_x`` finds the landings."""
+    dz = _MODELS["rimless-wheel"][2]
+    z = np.cumsum(dz)
+    t0, y0, m0 = _start(rw, RW)
+    kw = dict(engine="reference", t0=t0, duration=40.0, max_strides=len(dz) - 1, **TIGHT)
+    ref = simulate(RW, y0, m0, ground=Ground.steps(z), **kw)
+    xs = np.array([e.y_after[rw.State.FOOT_S] for e in ref.events_of("heel_strike")])
+    edges = np.append(0.5 * (xs[:-1] + xs[1:]), np.inf)  # m along the slope
+    run = simulate(RW, y0, m0, ground=Ground.from_function(lambda x: z[np.argmax(x < edges)]),
+                   **kw)  # fmt: skip
+    assert run.status is Outcome.OK, run.message
+    for a, b in zip(ref.events, run.events, strict=True):
+        # s, state: the same landings once the iteration settled (1e-12 m in the height)
+        assert a.name == b.name and abs(a.t - b.t) < 1e-9
+        np.testing.assert_allclose(a.y_after, b.y_after, rtol=0, atol=1e-9)

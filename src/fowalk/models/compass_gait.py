@@ -77,6 +77,7 @@ import numpy as np
 
 from fowalk.model.interface import (
     EventSection,
+    GroundSlot,
     Guard,
     ModelParams,
     Transition,
@@ -255,6 +256,11 @@ TRANSITIONS = {
         slots=(State.STANCE, State.SWING, State.STANCE_DOT, State.SWING_DOT, State.FOOT_S),
     )
 }
+
+# Uneven ground: the engine sets the next foothold's height relative to the stance
+# foothold's after each heel strike (docs/validation.md, "The passive walkers on steps").
+GROUND = (GroundSlot("step_height_m", ("heel_strike",), relative=True),)
+FOOTHOLDS = ("heel_strike",)
 
 
 def lift(z, params):

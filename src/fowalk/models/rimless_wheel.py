@@ -38,6 +38,7 @@ import numpy as np
 
 from fowalk.model.interface import (
     EventSection,
+    GroundSlot,
     Guard,
     ModelParams,
     Transition,
@@ -210,6 +211,11 @@ TRANSITIONS = {
         Mode.ROLL, reset_impact, slots=(State.THETA, State.OMEGA, State.FOOT_S)
     )
 }
+
+# Uneven ground: the engine sets the next foothold's height relative to the stance
+# foothold's after each heel strike (docs/validation.md, "The passive walkers on steps").
+GROUND = (GroundSlot("step_height_m", ("heel_strike",), relative=True),)
+FOOTHOLDS = ("heel_strike",)
 
 
 def _lift(z, params):

@@ -78,6 +78,7 @@ import numpy as np
 
 from fowalk.model.interface import (
     EventSection,
+    GroundSlot,
     Guard,
     ModelParams,
     Transition,
@@ -235,6 +236,11 @@ TRANSITIONS = {
         slots=(State.THETA, State.THETA_DOT, State.PHI, State.PHI_DOT, State.FOOT_S),
     )
 }
+
+# Uneven ground: the engine sets the next foothold's height relative to the stance
+# foothold's after each heel strike (docs/validation.md, "The passive walkers on steps").
+GROUND = (GroundSlot("step_height", ("heel_strike",), relative=True),)
+FOOTHOLDS = ("heel_strike",)
 
 
 def lift(z, params):
