@@ -157,6 +157,11 @@ def _check_agrees(chk, k=3.0):
     # right lies within 3 of them (0.3 % of checks fail by chance per indicator)
     assert chk.falls == 0, chk.message
     for name, z in chk.z_scores.items():
+        if chk.predicted[name] == 0.0:
+            # no first-order response (the rimless wheel's step length along the slope is
+            # the spoke chord minus O(h^2)): what is left is second order in sigma
+            assert math.sqrt(chk.simulated[name]) < 10 * chk.sigma**2, name
+            continue
         assert abs(z) <= k, (name, chk.predicted[name], chk.simulated[name], chk.stderr[name])
 
 
@@ -189,3 +194,14 @@ def test_rimless_wheel_ground_column_is_the_step_closed_form():
     # 1e-5 with rtol 1e-11: ~1e-7)
     assert r.B[i_om, 0] == pytest.approx(float(dstep), abs=1e-6)
     assert r.B[i_th, 0] == pytest.approx(dtheta, abs=1e-6)
+
+
+def test_rimless_wheel_variances_match_the_prediction():
+    _, p = _rimless()
+    r = gait_sensitivity(p)
+    assert r.status is GSNStatus.OK and "ground" in r.inputs, r.message
+    # 1 mm height changes: second-order effects ~ (1 mm / 0.1 m)^2 of the variance, far
+    # below the 10 % standard error of 400 walkers
+    chk = gsn_monte_carlo(p, r, sigma=1e-3, n_walkers=400, n_steps=20, seed=11)
+    assert set(chk.predicted) == {"step_time", "step_length", "speed"}
+    _check_agrees(chk)
