@@ -385,7 +385,15 @@ class _StepChart(_Chart):
                                "dynamic state entries")  # fmt: skip
         self.names = tuple(m.state(i).name for i in range(self.n))
         self.scales = np.ones(self.n)
-        self.indicators = {"step_time": "s", "step_length": "m", "speed": "m/s"}
+        # units of the model's own length (its ground slot's field: m, or leg lengths l
+        # for the dimensionless simplest walker, whose time unit is then sqrt(l/g))
+        lu = "m"
+        for slot in m.ground_slots:
+            f = {f.name: f for f in dataclasses.fields(m.params_cls)}.get(slot.param)
+            lu = f.metadata.get("unit", "m") if f is not None else "m"
+        tu = "s" if lu == "m" else f"sqrt({lu}/g)"
+        self.indicators = {"step_time": tu, "step_length": lu, "speed": f"{lu}/{tu}"}
+        self.input_units = {"ground": lu, "push": "m/s"}
         self.t0, self.mode0 = 0.0, section.mode
 
     def start(self, v):
@@ -607,7 +615,8 @@ def gait_sensitivity(
     rows = [list(chart.indicators).index(k) for k in ind]
     C, D = C[rows], D[rows]
     units = {**{k: chart.indicators[k] for k in ind},
-             **{c: ("m/s" if c == "push" else "m") for c in cols}}  # fmt: skip
+             **{c: getattr(chart, "input_units", {}).get(c, "m/s" if c == "push" else "m")
+                for c in cols}}  # fmt: skip
     rho = float(np.max(np.abs(np.linalg.eigvals(A))))
     kw = dict(inputs=tuple(cols), indicators=ind, units=units, A=A, B=B, C=C, D=D,
               max_abs_multiplier=rho, coordinates=tuple(chart.names), v0=v0,
