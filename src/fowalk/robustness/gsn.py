@@ -810,7 +810,12 @@ def gsn_monte_carlo(
                          f"{result.inputs!r}); the check walks on random ground")  # fmt: skip
     if n_walkers < 2 or n_steps < 3:
         raise ValueError(f"n_walkers = {n_walkers}, n_steps = {n_steps}; need >= 2 and >= 3")
+    from fowalk.model.registry import model_of
+
     sec, p = result.section, result.map_params
+    if model_of(params).name != sec.model.name:
+        raise ValueError(f"params are of model {model_of(params).name!r}; result is of "
+                         f"{sec.model.name!r}")  # fmt: skip
     walker = sec.model.name == "walker"
     K = int(n_steps)
     if walker:
