@@ -115,7 +115,8 @@ def test_rimless_wheel_step_map_matches_walk(engine: str) -> None:
     """Walks over 12 random steps (sigma 1 cm) from the rolling fixed point: after every
     impact the stance's rate at theta_0 is the iterated :func:`step_map`, and a walk ends
     rolling back in the step where the map first gives NaN (seed 5 walks all 12 steps,
-    seed 11 stalls in the fourth)."""
+    seed 11 stalls in the fourth); a step after which the map gives 0 lands, and the walk
+    stalls in the next."""
     for seed, n_ok in ((5, 12), (11, 3)):
         dz = np.random.default_rng(seed).normal(0.0, 0.01, 12)
         w = rw.closed_form(RW)["omega_star"]
@@ -131,6 +132,15 @@ def test_rimless_wheel_step_map_matches_walk(engine: str) -> None:
             assert abs(_omega_ref(RW, hit.y_after) - w) < 1e-9
         if n_ok < len(dz):
             assert last.status is Outcome.FELL and last.events[-1].name == "rolled_back"
+    # Just above omega_1, an 8 cm step up lands, but the next stance starts too far back
+    # to get back to theta_0: the map gives 0 for this step and NaN for the next, the
+    # walk lands one foot and rolls back in the next stance.
+    w0 = 1.05 * rw.closed_form(RW)["omega_1"]
+    assert rw.step_map(RW, w0, 0.08) == 0.0 and np.isnan(rw.step_map(RW, 0.0, 0.0))
+    t0, y0, m0 = rw._lift([w0], RW)
+    hits, last = _steps(RW, "step_height_m", y0, t0, m0, [0.08, 0.0], engine, **TIGHT)
+    assert len(hits) == 1 and last.status is Outcome.FELL
+    assert last.events[-1].name == "rolled_back"
 
 
 # ---------------------------------------------------------------------------------------
@@ -306,3 +316,49 @@ def test_rimless_wheel_terrain_step_function_equals_heights() -> None:
         # s, state: the same landings once the iteration settled (1e-12 m in the height)
         assert a.name == b.name and abs(a.t - b.t) < 1e-9
         np.testing.assert_allclose(a.y_after, b.y_after, rtol=0, atol=1e-9)
+
+
+# ---------------------------------------------------------------------------------------
+# Staircases: a constant step field, periodic gaits through the section lifts
+# ---------------------------------------------------------------------------------------
+def test_rimless_wheel_staircase_gait_closed_form() -> None:
+    """Down a staircase (every foothold 2 cm below the last) the rolling gait is the
+    closed form of a slope whose drop per step is the staircase's: ``omega* = cot(2 alpha)
+    sqrt(2 (g/l)(cos(theta_s - 2 alpha) - cos(theta_s)))``, multiplier ``cos^2(2 alpha)``;
+    it is the fixed point of :func:`step_map` too."""
+    from fowalk.stability.methods import multipliers
+    from fowalk.stability.orbits import find_orbit
+
+    h = 0.02
+    p = dataclasses.replace(RW, step_height_m=-h)
+    a, g_l = math.pi / 8, RW.gravity_mps2 / RW.leg_length_m
+    th_s = RW.slope_rad + a + math.asin(h * math.cos(RW.slope_rad) / (2.0 * math.sin(a)))
+    w_star = math.sqrt(2.0 * g_l * (math.cos(th_s - 2.0 * a) - math.cos(th_s))) / math.tan(2 * a)
+    o = find_orbit(p, section="heel_strike", engine="reference", rtol=1e-12)
+    assert o.converged, o.message
+    # rad/s: Newton to residual 1e-10 on strides at rtol = 1e-12
+    assert abs(o.z[0] - w_star) < 1e-9
+    r = multipliers(o, method="fd", engine="reference")
+    # the map in omega^2 is linear with slope cos^2(2 alpha): finite differences ~1e-9
+    assert r.ok and abs(abs(r.multipliers[0]) - math.cos(2 * a) ** 2) < 1e-7
+    w_ref = _omega_ref(RW, rw._lift(o.z, p)[1])
+    assert abs(rw.step_map(RW, w_ref, -h) - w_ref) < 1e-9  # rad/s, closed forms only
+
+
+@pytest.mark.parametrize("name", ["simplest-walker", "compass-gait"])
+def test_staircase_gait_reduced_and_full_sections_agree(name: str) -> None:
+    """On a staircase (the field held constant) the reduced section's lift puts the rear
+    foot on the foothold below: the gait it finds is the full-state section's gait, the
+    entries the lift derives included (with the slope's lift they are 2e-3 rad and 1e-2
+    rad/s off)."""
+    from fowalk.stability.orbits import find_orbit
+
+    mod, field, dz = _MODELS[name]
+    p = dataclasses.replace(mod.Params(), **{field: -abs(dz[0])})
+    kw = dict(engine="reference", rtol=1e-12)
+    red = find_orbit(p, section="heel_strike", **kw)
+    # the full search starts 1e-3 off, to converge on its own
+    full = find_orbit(p, section="heel_strike_full", z0=mod.lift(red.z, p)[1][:4] + 1e-3, **kw)
+    assert red.converged and full.converged, (red.message, full.message)
+    # rad, rad/s: two Newton solves to residual 1e-10 on the same strides
+    np.testing.assert_allclose(mod.lift(red.z, p)[1][:4], full.z, rtol=0, atol=1e-8)

@@ -63,8 +63,9 @@ cos(gamma)`` (:func:`heel_strike`). The impact law is the same on a step: the mo
 balances see the configuration only up to a rotation of the whole biped (an impulse does
 not see gravity), so only through the angle between the legs, ``cos 2alpha = cos(st -
 sw)``, whether or not the legs are symmetric about the normal; and the foot's advance along
-the slope is already written for any configuration. The section lifts assume the slope
-(``st + sw = 2 gamma`` after a strike).
+the slope is already written for any configuration. A constant ``step_height_m`` is a
+staircase, and the section lifts put the rear foot on the foothold below (:func:`lift`),
+so that periodic gaits on a staircase are found as on the slope.
 """
 
 from __future__ import annotations
@@ -265,9 +266,21 @@ FOOTHOLDS = ("heel_strike",)
 
 def lift(z, params):
     """The state just after a heel strike with ``(stance, stance_dot, swing_dot) = z``:
-    ``swing = 2 gamma - stance`` (the strike's constraint)."""
+    ``swing = 2 gamma - stance`` (the strike's constraint).
+
+    With ``step_height_m = h`` (a staircase, every foothold ``h`` above the last) the rear
+    foot stands on a foothold ``h`` below: ``l (cos(st - gamma) - cos(sw - gamma)) = -h
+    cos(gamma)`` (:func:`swing_foot_height`) with the rear leg's foot uphill, so ``sw =
+    gamma + acos(cos(st - gamma) + h cos(gamma) / l)`` (``2 gamma - st`` for ``h = 0``).
+    """
     st = float(z[0])
-    y = np.array([st, 2.0 * params.slope_rad - st, float(z[1]), float(z[2]), 0.0])
+    g, h = params.slope_rad, params.step_height_m
+    if h == 0.0:
+        sw = 2.0 * g - st
+    else:
+        c = math.cos(st - g) + h * math.cos(g) / (params.a_m + params.b_m)
+        sw = g + math.acos(min(max(c, -1.0), 1.0))
+    y = np.array([st, sw, float(z[1]), float(z[2]), 0.0])
     return 0.0, y, Mode.STANCE
 
 

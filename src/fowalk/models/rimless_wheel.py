@@ -219,9 +219,20 @@ FOOTHOLDS = ("heel_strike",)
 
 
 def _lift(z, params):
-    """The state just after an impact with spoke speed ``z[0]`` (rad/s)."""
+    """The state just after an impact with spoke speed ``z[0]`` (rad/s): at ``theta =
+    gamma - alpha`` on the slope; with ``step_height_m = h`` (a staircase, every foothold
+    ``h`` above the last), ``gamma - alpha - asin(h cos(gamma) / (2 l sin(alpha)))``, the
+    strike angle of :func:`step_offset` less ``2 alpha``."""
     a = math.pi / params.n_spokes
-    return 0.0, np.array([params.slope_rad - a, float(z[0]), 0.0]), Mode.ROLL
+    th = params.slope_rad - a
+    if params.step_height_m != 0.0:
+        x = (
+            params.step_height_m
+            * math.cos(params.slope_rad)
+            / (2.0 * params.leg_length_m * math.sin(a))
+        )
+        th -= math.asin(min(max(x, -1.0), 1.0))
+    return 0.0, np.array([th, float(z[0]), 0.0]), Mode.ROLL
 
 
 SECTIONS = {
@@ -342,8 +353,11 @@ def step_map(params: Params, omega, dz):
     Returns
     -------
     float or ndarray
-        The next step's rate at ``theta_0`` (rad/s); NaN where the wheel stalls before the
-        top (``theta = 0``) and rolls back (the engines' ``"rolled_back"`` fall).
+        The next step's rate at ``theta_0`` (rad/s); NaN where the wheel stalls in this
+        step before the top (``theta = 0``) and rolls back (the engines' ``"rolled_back"``
+        fall); 0 where the step lands but the next stance cannot reach ``theta_0`` (it
+        stalls in the next step, whose map gives NaN). A Markov chain counts a fall in the
+        step whose map gives NaN, as the engines count footholds.
 
     Notes
     -----
@@ -360,6 +374,7 @@ def step_map(params: Params, omega, dz):
     top = _stance_speed2(g_l, w, th0, np.clip(0.0, th0, np.maximum(th0, th_s)))
     w_s = np.sqrt(np.maximum(_stance_speed2(g_l, w, th0, th_s), 0.0))
     w_next2 = _stance_speed2(g_l, math.cos(2.0 * a) * w_s, th_s - 2.0 * a, th0)
-    ok = (top > 0.0) & (w > 0.0) & (w_next2 > 0.0)
-    out = np.where(ok, np.sqrt(np.maximum(w_next2, 0.0)), np.nan)
+    # A next stance that cannot get back to theta_0 stalls (it starts behind theta_0 and
+    # must pass it, or the top, to walk on): 0, which the next step maps to NaN.
+    out = np.where((top > 0.0) & (w > 0.0), np.sqrt(np.maximum(w_next2, 0.0)), np.nan)
     return out[()] if out.ndim == 0 else out

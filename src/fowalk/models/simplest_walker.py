@@ -245,9 +245,21 @@ FOOTHOLDS = ("heel_strike",)
 
 def lift(z, params):
     """The state just after a heel strike with ``(theta, theta_dot) = z``: ``phi = 2
-    theta`` and ``phi_dot = (1 - cos 2 theta) theta_dot`` follow from the impact."""
+    theta`` and ``phi_dot = (1 - cos 2 theta) theta_dot`` follow from the impact.
+
+    With ``step_height = h`` (a staircase, every foothold ``h`` above the last) the rear
+    foot stands on a foothold ``h`` below: ``cos(theta) - cos(theta - phi) = -h cos(gamma)``
+    (:func:`swing_foot_height`) with the rear leg behind the normal, so ``phi = theta +
+    acos(cos(theta) + h cos(gamma))`` (``2 theta`` for ``h = 0``), and ``phi_dot = (1 -
+    cos(phi)) theta_dot`` (:func:`reset_heel_strike`).
+    """
     th, thd = float(z[0]), float(z[1])
-    y = np.array([th, thd, 2.0 * th, (1.0 - math.cos(2.0 * th)) * thd, 0.0])
+    h = params.step_height
+    if h == 0.0:
+        y = np.array([th, thd, 2.0 * th, (1.0 - math.cos(2.0 * th)) * thd, 0.0])
+    else:
+        ph = th + math.acos(min(max(math.cos(th) + h * math.cos(params.slope_rad), -1.0), 1.0))
+        y = np.array([th, thd, ph, (1.0 - math.cos(ph)) * thd, 0.0])
     return 0.0, y, Mode.STANCE
 
 
