@@ -362,3 +362,28 @@ def test_staircase_gait_reduced_and_full_sections_agree(name: str) -> None:
     assert red.converged and full.converged, (red.message, full.message)
     # rad, rad/s: two Newton solves to residual 1e-10 on the same strides
     np.testing.assert_allclose(mod.lift(red.z, p)[1][:4], full.z, rtol=0, atol=1e-8)
+
+
+@pytest.mark.slow
+def test_rimless_wheel_batch_rows_are_walkers() -> None:
+    """``simulate_batch`` with one heights row per run (as the first-passage estimates use
+    it) gives each run's strikes and footholds as ``simulate`` over that row; a run that
+    stalls counts the footholds it took (the rows of the step-map test: seed 11 stalls
+    in the fourth step)."""
+    from fowalk.sim.engine.api import simulate_batch
+
+    rows = np.array([np.cumsum(np.random.default_rng(s).normal(0.0, 0.01, 12)) for s in (5, 11, 2)])
+    t0, y0, m0 = rw._lift([rw.closed_form(RW)["omega_star"]], RW)
+    b = simulate_batch(RW, np.tile(y0, (3, 1)), n_strides=12, n_jobs=1, rtol=1e-12, atol=1e-12,
+                       ground=rows)  # fmt: skip
+    for i, row in enumerate(rows):
+        r = simulate(RW, y0, m0, engine="fast", t0=t0, duration=40.0, max_strides=11,
+                     ground=Ground.steps(row), **TIGHT)  # fmt: skip
+        strikes = r.events_of("heel_strike")
+        assert b.footholds[i] == r.footholds == len(strikes)
+        assert list(Outcome)[b.outcomes[i]] is r.status
+        for k, e in enumerate(strikes, start=1):
+            # rad/s, s: the same kernel stepping, the batch keeping only the sections
+            assert abs(b.section_states[i, k, rw.State.OMEGA] - e.y_after[rw.State.OMEGA]) < 1e-9
+            assert abs(b.section_times[i, k] - e.t) < 1e-9
+    assert list(b.footholds) == [12, 3, int(b.footholds[2])]
