@@ -202,13 +202,19 @@ def _landing_times(z: list[float], drop: float, g: float) -> list[float]:
 @pytest.mark.parametrize("engine", ENGINES)
 def test_ball_lands_on_each_foothold_at_the_closed_form_time(tmp_path, engine, relative):
     """A ball dropped from 1 m (g = 1) bounces elastically on footholds 0.1, -0.2, 0.3
-    (then 0.3 for ever): the k-th landing is on z_k, at the closed-form time; the same for
-    an absolute slot and for a relative one (the ball keeps the landed height in its
-    state); the foothold count is the number of landings; flat ground changes nothing."""
+    (then 0.3 for ever): the k-th landing is on z_k, at the closed-form time, for an
+    absolute slot and for a relative one (the ball keeps the landed height in its state);
+    the foothold count is the number of landings; flat ground changes nothing.
+
+    An absolute slot starts at 0, the start ground (the height of a foot standing at the
+    start, the walker's case); the ball is in the air at the start, so its first landing
+    is at 0 whatever z_1. A relative slot starts at z_1 - z_0."""
     m = _ball(tmp_path, relative)
     z = [0.1, -0.2, 0.3, 0.3, 0.3]
-    r = simulate(m.preset(), engine=engine, duration=11.0, rtol=1e-12, atol=1e-12,
+    r = simulate(m.preset(), engine=engine, duration=12.5, rtol=1e-12, atol=1e-12,
                  ground=z[:3])  # fmt: skip
+    if not relative:
+        z[0] = 0.0
     assert r.status is Outcome.OK, r.message
     times = [e.t for e in r.events]
     assert len(times) == len(z) and r.footholds == len(z)
@@ -340,7 +346,7 @@ def test_energy_ledger_closes_on_uneven_ground(case2) -> None:
     their footholds, so the balance closes as on flat ground."""
     p, t0, y0, c0 = case2
     g = Ground.gaussian(0.005, 40, seed=3)
-    r = simulate(p, y0, c0, engine="reference", t0=t0, duration=12.0, rtol=1e-11, atol=1e-11,
+    r = simulate(p, y0, c0, engine="reference", t0=t0, duration=14.0, rtol=1e-11, atol=1e-11,
                  ground=g)  # fmt: skip
     assert r.status is Outcome.OK, r.message
     sm = stride_measures(r)

@@ -48,7 +48,7 @@ def _heights(h: Any, field: str = "ground") -> np.ndarray:
     if a.ndim != 1:
         raise GroundError(f"{field} has shape {a.shape}; expected (M,) foothold heights (m)")
     if not np.all(np.isfinite(a)):
-        bad = a[~np.isfinite(a)][0]
+        bad = float(a[~np.isfinite(a)][0])
         raise GroundError(f"{field} holds {bad!r}; foothold heights must be finite (m)")
     a.setflags(write=False)
     return a
@@ -272,8 +272,8 @@ def batch_heights(ground: Any, n_runs: int, model: Model) -> np.ndarray | None:
             f"{n_runs} runs)"
         )
     if not np.all(np.isfinite(a)):
-        raise GroundError(f"ground holds {a[~np.isfinite(a)][0]!r}; foothold heights must "
-                          "be finite (m)")  # fmt: skip
+        raise GroundError(f"ground holds {float(a[~np.isfinite(a)][0])!r}; foothold heights "
+                          "must be finite (m)")  # fmt: skip
     if not np.any(a):
         return None
     _require_ground(model)
