@@ -411,3 +411,19 @@ def test_rising_face_is_a_fall(case2, engine: str) -> None:
     assert r.status is Outcome.FELL
     assert "the swing foot met the terrain at x = " in r.message
     assert r.message.endswith("m below its height")
+
+
+def test_run_file_keeps_the_ground(case2, tmp_path) -> None:
+    """A saved run on uneven ground loads with its profile, its foothold count and each
+    event's ground slots, so the ledger of the loaded run is that of the run."""
+    from fowalk.sim.runfile import load_run, save_run
+
+    p, t0, y0, c0 = case2
+    g = Ground.gaussian(0.005, 10, seed=2)
+    r = simulate(p, y0, c0, engine="reference", t0=t0, duration=2.5, ground=g)
+    save_run(tmp_path / "run.npz", r)
+    back = load_run(tmp_path / "run.npz")
+    np.testing.assert_array_equal(back.ground.heights, g.heights)
+    assert back.footholds == r.footholds >= 3
+    assert [e.ground_slots for e in back.events] == [e.ground_slots for e in r.events]
+    np.testing.assert_array_equal(back.pvec_after(back.events[-1]), r.pvec_after(r.events[-1]))

@@ -7,7 +7,9 @@ numba) or the scipy reference engine (:mod:`~fowalk.sim.reference`). Both return
 result types of :mod:`~fowalk.sim.results` and stop at the model's breakpoints (its
 ``next_break`` hook; :mod:`~fowalk.sim.breakpoints` keeps the walker's call signature).
 :mod:`~fowalk.sim.measures` turns a walker's trajectory into gait measures and the energy
-ledger; :mod:`~fowalk.sim.runfile` saves and loads runs.
+ledger; :mod:`~fowalk.sim.runfile` saves and loads runs; :mod:`~fowalk.sim.ground` holds the
+uneven-ground profiles (foothold heights, terrain functions) that every engine entry point
+takes as ``ground=``.
 
 May import: :mod:`fowalk.models`, :mod:`fowalk.model`, :mod:`fowalk.util`.
 """

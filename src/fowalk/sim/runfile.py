@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from fowalk.model.registry import get_model
+from fowalk.sim.ground import Ground
 from fowalk.sim.results import Event, Outcome, SimResult
 from fowalk.util import atomic_write_bytes
 
@@ -38,7 +39,13 @@ def save_run(path: str | Path, result: SimResult, *, summary: dict[str, Any] | N
         "params": result.params.to_dict(),
         "event_names": [e.name for e in ev],
         "summary": summary,
+        # uneven ground: the profile (a Python terrain function is saved as its name only)
+        "ground": None if result.ground is None else result.ground.to_dict(),
+        "footholds": int(result.footholds),
     }
+    extra = {}
+    if result.ground is not None:
+        extra["event_ground"] = np.array([e.ground_slots for e in ev], dtype=float)
     buf = io.BytesIO()
     np.savez_compressed(
         buf,
@@ -57,6 +64,7 @@ def save_run(path: str | Path, result: SimResult, *, summary: dict[str, Any] | N
         ),
         event_guard=np.array([e.guard_value for e in ev]),
         event_released=np.array([e.released_J for e in ev]),
+        **extra,
     )
     atomic_write_bytes(path, buf.getvalue())
 
@@ -84,6 +92,7 @@ def load_run(path: str | Path) -> SimResult:
             tuple(dec(model.encode(tuple(int(x) for x in c)))) if dec else tuple(int(x) for x in c)
         )
 
+    ground = _ground_of(meta.get("ground"))
     events = []
     for i, name in enumerate(meta["event_names"]):
         c = z["event_contacts"][i]
@@ -98,6 +107,7 @@ def load_run(path: str | Path) -> SimResult:
                 z["event_y"][i, 1],
                 float(z["event_guard"][i]),
                 float(z["event_released"][i]),
+                ground_slots=None if ground is None else tuple(z["event_ground"][i].tolist()),
             )
         )
     return SimResult(
@@ -111,4 +121,18 @@ def load_run(path: str | Path) -> SimResult:
         engine=meta.get("engine", "reference"),
         extra={"summary": meta.get("summary")},
         modes=z["modes"] if "modes" in z.files else None,
+        ground=ground,
+        footholds=int(meta.get("footholds", 0)),
     )
+
+
+def _ground_of(d: dict | None) -> Ground | None:
+    """The :class:`Ground` of a saved run's description (a terrain function comes back as
+    ``Ground(None)``: a terrain whose function is not known)."""
+    if d is None:
+        return None
+    if "heights" in d:
+        return Ground.steps(d["heights"])
+    if "xs" in d:
+        return Ground.from_profile(d["xs"], d["zs"])
+    return Ground(None)
