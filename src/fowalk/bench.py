@@ -159,6 +159,7 @@ def bench_engine(
     n_jobs: int = -1,
     seed: int = 0,
     max_step: float = 0.02,
+    section_max_step: float | None = None,
     model: str | None = None,
 ) -> dict[str, Any]:
     """Time both engines on the same preset and tolerance.
@@ -191,6 +192,11 @@ def bench_engine(
         Largest step (s) of every run, the same for both engines (default 0.02 s, the
         default of ``simulate`` and of the engine; with it a 1.15 s stride takes at least
         58 steps, so the step count is dominated by it at rtol 1e-9).
+    section_max_step : float, optional
+        Largest step (s) of the section-only runs (``strides_fast`` and the batch) alone;
+        default ``max_step``. For measuring what a larger step buys there (the accuracy it
+        costs: ``analysis/max_step_study.py``); the agreement of the two engines does not
+        depend on it.
     model : str, optional
         A built-in or installed model's name, or a model module's ``.py`` file, whose
         preset ``preset`` is timed.
@@ -255,18 +261,19 @@ def bench_engine(
         fast_wall = min(fast_wall, time.perf_counter() - t)
     n_fast = (fast.t[-1] - t0) / T
 
+    sec_step = max_step if section_max_step is None else float(section_max_step)
     sec_wall = math.inf
     for _ in range(repeats):
         t = time.perf_counter()
         sec = engine.strides_fast(p, None, y0, c0, t0, strides + 1, rtol=rtol,
-                                  max_step=max_step)  # fmt: skip
+                                  max_step=sec_step)  # fmt: skip
         sec_wall = min(sec_wall, time.perf_counter() - t)
     n_sec = (sec.section_times[-1] - t0) / T
 
     same, max_dy, max_dt = _agreement(fast, ref, _n_compared(model))
 
     batch_runs, batch1_runs, done, batch = _time_batch(p, sec, n_batch, strides, n_jobs=n_jobs,
-                                                       seed=seed, rtol=rtol, max_step=max_step,
+                                                       seed=seed, rtol=rtol, max_step=sec_step,
                                                        repeats=slow_repeats, T=T)  # fmt: skip
     batch_wall = min(batch_runs)
     batch1_wall = min(batch1_runs)
@@ -277,6 +284,7 @@ def bench_engine(
         "rtol": rtol,
         "strides": strides,
         "max_step": max_step,
+        "section_max_step": sec_step,
         "reference_s_per_stride": ref_wall / n_ref,
         "engine_s_per_stride": fast_wall / n_fast,
         "sections_s_per_stride": sec_wall / n_sec,
