@@ -151,7 +151,8 @@ class BasinSpec:
         grids of case1 and case2, rtol 1e-6, 1e-9 and 1e-11 classify all but 0-3 boundary
         cells of 2304 alike (``docs/performance.md``).
     max_step : float
-        Largest integrator step (s); the guards are checked at its quarter points.
+        Largest integrator step (s); the guards are screened at its midpoint and end, and
+        checked at its quarter points where that screen is suspicious.
     section : str or None
         The section of the sweep (a name in the model's ``SECTIONS``); ``None``: the
         model's first section valid for the parameters.
