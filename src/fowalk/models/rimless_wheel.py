@@ -216,6 +216,9 @@ TRANSITIONS = {
 # foothold's after each heel strike (docs/validation.md, "The passive walkers on steps").
 GROUND = (GroundSlot("step_height_m", ("heel_strike",), relative=True),)
 FOOTHOLDS = ("heel_strike",)
+# On flat ground the CasADi graphs take the step field as the constant 0, node for node
+# those of the model without it (fowalk.stability.casadi_model).
+GRAPH_ZERO_PARAMS = (int(P.step_height_m),)
 
 
 def _lift(z, params):
