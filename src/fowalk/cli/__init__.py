@@ -1,5 +1,5 @@
 """Command-line interface: ``fowalk report | simulate | plot | orbit | floquet | basin |
-switch-off | compare | continue | atlas | params | models | bench``.
+switch-off | compare | continue | atlas | robustness | params | models | bench``.
 
 The commands that take parameters select the model with ``--preset NAME`` (a preset of
 any built-in model) or ``--model NAME|path/to/model.py`` (a built-in, installed or file
@@ -16,7 +16,17 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from fowalk.cli import atlas, basin, compare, continuation, report, run, stability, switchoff
+from fowalk.cli import (
+    atlas,
+    basin,
+    compare,
+    continuation,
+    report,
+    robustness,
+    run,
+    stability,
+    switchoff,
+)
 from fowalk.cli.common import Parser, UsageError, configure_logging
 from fowalk.cli.common import validate_options as _validate_options
 
@@ -50,7 +60,8 @@ def build_parser() -> Parser:
     verbosity.add_argument("-v", "--verbose", action="store_true",
                            help="also debugging messages on stderr")  # fmt: skip
     sub = ap.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
-    for commands in (run, stability, report, basin, switchoff, compare, continuation, atlas):
+    for commands in (run, stability, report, basin, switchoff, compare, continuation, atlas,
+                     robustness):  # fmt: skip
         commands.add_parsers(sub)
     return ap
 
