@@ -10,6 +10,9 @@
 5. the claim atlas (:func:`fowalk.atlas.run.run_atlas`): over the readings the paper
    leaves open, is there an admissible 1.2 m/s gait of the ankle model that is stable with
    foot placement frozen and passes the switch-off check? (a coarser atlas in ``quick``);
+6. robustness (:func:`fowalk.robustness.run.run_robustness`): the gait sensitivity norm
+   and the mean first-passage time on rough ground of every preset, foot placement on and
+   frozen (:func:`report_robustness_settings`);
 
 and writes PNG figures, ``summary.json`` and ``summary.md`` into the output folder. The
 numbers come from the same functions the tests check; nothing here computes physics of its
@@ -33,7 +36,9 @@ __all__ = [
     "SETTINGS",
     "atlas_figures",
     "format_atlas_section",
+    "format_robustness_section",
     "report_atlas_settings",
+    "report_robustness_settings",
     "run_report",
 ]
 
@@ -312,7 +317,7 @@ def run_report(
     from tqdm.contrib.logging import logging_redirect_tqdm
 
     # log lines printed above the bar, not through it
-    with progress(total=5, desc="report", unit="stage", enabled=progress_bar) as bar, \
+    with progress(total=6, desc="report", unit="stage", enabled=progress_bar) as bar, \
             logging_redirect_tqdm(loggers=[get_logger()]):  # fmt: skip
         t = time.perf_counter()
         rows, spectra, extra = _orbits(engine, log)
@@ -329,7 +334,10 @@ def run_report(
         stage["human_s"], t = time.perf_counter() - t, time.perf_counter()
         bar.update()
         atlas = _atlas(quick, out, engine, log)
-        stage["atlas_s"] = time.perf_counter() - t
+        stage["atlas_s"], t = time.perf_counter() - t, time.perf_counter()
+        bar.update()
+        robustness = _robustness(quick, out, log)
+        stage["robustness_s"] = time.perf_counter() - t
         bar.update()
     table = _claim_table(rows, basins, switch)
     summary = {
@@ -344,6 +352,7 @@ def run_report(
         "basins": basins,
         "human": human,
         "atlas": atlas,
+        "robustness": robustness,
         "figures": sorted(p.name for p in out.glob("*.png")),
         "elapsed_s": time.perf_counter() - tic,
         "stage_seconds": stage,
@@ -376,6 +385,8 @@ def _markdown(summary: dict) -> str:
         f"1: energy is free on this section), stable on the others: {_fmt(b.get('stable'), '')}.",
         "",
         format_atlas_section(summary["atlas"], summary["mode"]),
+        "",
+        format_robustness_section(summary["robustness"], summary["mode"]),
         "",
         "## Figures",
         "",
@@ -687,3 +698,125 @@ def _depends_lines(a: dict) -> list[str]:
         lines += ["", "Stages that failed (the verdict does not cover them):", "",
                   *[f"- {f}" for f in failed]]  # fmt: skip
     return [*lines, ""]
+
+
+# --- robustness ---------------------------------------------------------------------------
+def report_robustness_settings(quick: bool):
+    """The robustness run of the report (:class:`fowalk.robustness.run.RobustnessSettings`):
+    every preset, fewer walkers and a shorter step cap than ``fowalk robustness``.
+
+    Chosen so that the whole report stays within 10 min on 2 cores (``quick``: 2 min);
+    the choice and the measured times are in docs/robustness.md.
+    """
+    import dataclasses
+
+    from fowalk.robustness.run import PRESETS, RobustnessSettings
+
+    if quick:
+        return dataclasses.replace(RobustnessSettings.quick(), name="report-quick",
+                                   presets=PRESETS, sigmas=(0.01,), walkers=8,
+                                   max_steps=20)  # fmt: skip
+    return dataclasses.replace(RobustnessSettings.full(), name="report", walkers=64,
+                               max_steps=200)  # fmt: skip
+
+
+def _robustness(quick: bool, out: Path, log: bool) -> dict:
+    """Every preset's :func:`~fowalk.robustness.run.run_robustness` and the survival figure.
+
+    The compiled batch engine only (the report's ``engine`` does not apply); one process
+    with the engine's threads in quick mode (no worker start-up), loky workers otherwise.
+    """
+    from fowalk.robustness.run import run_robustness
+    from fowalk.viz.robustness import plot_survival
+
+    tic = time.perf_counter()
+    settings = report_robustness_settings(quick)
+    folder = out / "robustness"
+    folder.mkdir(parents=True, exist_ok=True)
+    results, presets = [], {}
+    for name in settings.presets:
+        _say(f"robustness of {name} ({settings.name} settings)", log)
+        path = folder / f"{name}.nc"
+        path.unlink(missing_ok=True)  # a report recomputes (its settings may have changed)
+        try:
+            r = run_robustness(name, **settings.run_kwargs(),
+                               backend="serial" if quick else "loky", out=path)  # fmt: skip
+        except Exception as exc:  # one preset's failure is its row's outcome
+            _LOG.debug("robustness of %s failed", name, exc_info=True)
+            presets[name] = {"status": "failed", "message": f"{type(exc).__name__}: {exc}"}
+            continue
+        results.append(r)
+        presets[name] = r.to_dict()
+    figures = []
+    if results:
+        try:
+            plot_survival(results, out / "robustness_survival.png")
+            figures.append("robustness_survival.png")
+        except Exception:  # a figure is not worth the report
+            _LOG.warning("robustness: could not draw the survival figure", exc_info=True)
+    return {"settings": settings.to_dict(), "presets": presets, "figures": figures,
+            "elapsed_s": time.perf_counter() - tic}  # fmt: skip
+
+
+def _robustness_table(r: dict) -> list[list[str]]:
+    """Rows (preset, fp, GSN, MFPT per sigma) of the report's robustness section."""
+    from fowalk.robustness.run import gsn_text, mfpt_text, sigma_key
+
+    keys = [sigma_key(x) for x in r["settings"]["sigmas"]]
+    body = []
+    for name, d in r["presets"].items():
+        if d.get("status") == "failed":
+            body.append([name, "—", f"failed: {_short(d['message'], 60)}", *("—" for _ in keys)])
+            continue
+        for m in d["fp"]:
+            cells = d["mfpt"].get(m, {})
+            body.append([name, m, gsn_text(d["gsn"][m]),
+                         *(mfpt_text(cells[k]) if k in cells else "—" for k in keys)])  # fmt: skip
+    return body
+
+
+def format_robustness_section(r: dict, mode: str) -> str:
+    """The report's section "How large a disturbance does each gait survive?" as Markdown."""
+    from tabulate import tabulate
+
+    st = r["settings"]
+    head = ["preset", "fp", "GSN",
+            *(f"MFPT, σ {1000 * x:g} mm (steps)" for x in st["sigmas"])]  # fmt: skip
+    lines = [
+        "## How large a disturbance does each gait survive?",
+        "",
+        "Two measures (docs/robustness.md). The **gait sensitivity norm** (GSN; Hobbelen & "
+        "Wisse 2007) is the H2 norm of the linearised stride map from unit-variance "
+        "disturbances at every step (the height change of each foothold, m, and a "
+        "horizontal push, m/s) to the gait indicators (step time, step length, speed): the "
+        "RMS response of the gait to small noise, smaller is more robust. With foot "
+        "placement frozen it exists only where the frozen map is stable. The **mean "
+        "first-passage time** (MFPT) is the expected number of steps before a fall on "
+        "ground whose foothold heights are independent Gaussians of standard deviation σ, "
+        f"from {st['walkers']} walkers of up to {st['max_steps']} steps each per cell "
+        "(constant-hazard estimate, 95 % Poisson interval in brackets; `> N`: no walker "
+        "fell, N steps at risk is a lower bound). fp: foot placement on, frozen at the "
+        "gait's own values, or n/a (no placement law: the passive walkers, the bipedal "
+        "SLIP's fixed attack angle).",
+        "",
+        f"Computed ({mode} mode, settings `{st['name']}`, seed {st['seed']}) in "
+        f"{r['elapsed_s']:.0f} s."
+        + (" Quick mode: a handful of short walks, a check that every part runs, not a "
+           "measurement." if mode == "quick" else ""),
+        "",
+        tabulate(_robustness_table(r), headers=head, tablefmt="github", disable_numparse=True),
+        "",
+    ]  # fmt: skip
+    notes = []
+    for name, d in r["presets"].items():
+        for part, why in (d.get("failures") or {}).items():
+            notes.append(f"- {name}, {part}: {why}")
+        for m, g in (d.get("gsn") or {}).items():
+            if g.get("norm") is None and g.get("message"):
+                notes.append(f"- {name}, GSN fp {m}: {_short(str(g['message']))}")
+    if notes:
+        lines += ["Outcomes other than a number:", "", *notes, ""]
+    if r.get("figures"):
+        lines += ["Survival (Kaplan-Meier, with its confidence band): "
+                  + ", ".join(f"`{f}`" for f in r["figures"]), ""]  # fmt: skip
+    return "\n".join(lines)

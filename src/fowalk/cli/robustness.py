@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fowalk.cli.common import Option, UsageError
+from fowalk.cli.common import DEFAULT_PRESET, Option, UsageError
 from fowalk.robustness.run import SIGMAS, VALID
 
 __all__ = ["add_parsers", "cmd_robustness", "request_from_args"]
@@ -109,8 +109,9 @@ def add_parsers(sub) -> None:
     """Register ``fowalk robustness`` on the CLI's subparsers."""
     sp = sub.add_parser("robustness", help="how large a disturbance a gait survives: gait "
                         "sensitivity norm and mean first-passage time on rough ground")  # fmt: skip
-    sp.add_argument("--preset", required=True, metavar="NAME",
-                    help="the preset (fowalk models lists them)")  # fmt: skip
+    sp.add_argument("--preset", default=DEFAULT_PRESET, metavar="NAME",
+                    help=f"the preset (default {DEFAULT_PRESET}; fowalk models lists "
+                    "them)")  # fmt: skip
     sp.add_argument("--fp", choices=list(FP), default="both",
                     help="foot placement on, frozen at the gait's values (off), or both "
                     "(default; a model without a placement law runs once, fp n/a)")  # fmt: skip

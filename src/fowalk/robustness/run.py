@@ -424,13 +424,13 @@ def run_robustness(
 # --- text of the numbers (the command line, the report and the notebook share it) -------
 def gsn_text(d: Mapping[str, Any]) -> str:
     """One GSN of :meth:`RobustnessResult.to_dict` as short text: the norm, or the outcome
-    (``unstable (max|λ| 1.234)``, ``no gait``, ``failed``)."""
+    (``unstable (max abs(λ) 1.234)``, ``no gait``, ``failed``)."""
     if d.get("norm") is not None:
         return f"{float(d['norm']):.3g}"
     status = str(d.get("status", "failed")).lower().replace("_", " ")
     lam = _finite(d.get("max_abs_multiplier"))
     if "unstable" in status and lam is not None:
-        return f"unstable (max|λ| {lam:.3f})"
+        return f"unstable (max abs(λ) {lam:.3f})"
     return status
 
 
