@@ -13,23 +13,3 @@ May import: :mod:`fowalk.continuation`, :mod:`fowalk.sweeps`, :mod:`fowalk.human
 :mod:`fowalk.stability`, :mod:`fowalk.maps`, :mod:`fowalk.sim`, :mod:`fowalk.models`,
 :mod:`fowalk.model`, :mod:`fowalk.util`.
 """
-
-from __future__ import annotations
-
-from fowalk.robustness.gsn import (
-    GSNCheck,
-    GSNResult,
-    GSNStatus,
-    gait_sensitivity,
-    gsn_monte_carlo,
-    h2_norm,
-)
-
-__all__ = [
-    "GSNCheck",
-    "GSNResult",
-    "GSNStatus",
-    "gait_sensitivity",
-    "gsn_monte_carlo",
-    "h2_norm",
-]
