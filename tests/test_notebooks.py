@@ -43,6 +43,7 @@ EXPECTED = {
     "06_switch_off.ipynb": ["fig11_switch_off_case2.png", "fig11_switch_off_point-foot.png"],
     "07_continuation.ipynb": ["continuation_simplest_walker.png", "continuation_case2.png"],
     "08_claim_atlas.ipynb": ["atlas_map_case2_pushoff.png", "atlas_branches_case2.png"],
+    "09_robustness.ipynb": ["robustness_survival.png"],
 }
 
 

@@ -87,6 +87,8 @@ def fake_estimate(sigma: float, fp: str, walkers: int, max_steps: int) -> FakeEs
 def fake_parts(monkeypatch):
     """Stand-ins for ``fowalk.robustness.gsn`` and ``fowalk.robustness.mfpt``; returns the
     list of their calls ``(name, args, kwargs)``."""
+    import fowalk.robustness.mfpt as real_mfpt
+
     calls: list = []
     behaviour = {"gsn_raises": None, "mfpt_raises": None, "keys_fp": None}
 
@@ -112,6 +114,7 @@ def fake_parts(monkeypatch):
     gsn.gait_sensitivity = gait_sensitivity
     mfpt = types.ModuleType("fowalk.robustness.mfpt")
     mfpt.run_mfpt = run_mfpt
+    mfpt.MFPTFileError = real_mfpt.MFPTFileError
     monkeypatch.setitem(sys.modules, "fowalk.robustness.gsn", gsn)
     monkeypatch.setitem(sys.modules, "fowalk.robustness.mfpt", mfpt)
     return _Calls(calls, behaviour)
@@ -408,3 +411,11 @@ def test_report_stage_writes_the_figure_and_one_journal_per_preset(fake_parts, t
     rows = [[c.strip() for c in ln.strip("|").split("|")][:2] for ln in md.splitlines()
             if ln.startswith("|")][2:]  # fmt: skip
     assert rows == [["case2", "on"], ["case2", "frozen"], ["compass-gait", "n/a"]]
+
+
+def test_a_journal_of_another_request_exits_2(capsys, fake_parts, tmp_path):
+    from fowalk.robustness.mfpt import MFPTFileError
+
+    fake_parts.behaviour["mfpt_raises"] = MFPTFileError("made with different settings")
+    err = _err(capsys, main(["robustness", "--out", str(tmp_path / "r.nc")]))
+    assert "--out" in err and "different settings" in err

@@ -68,7 +68,12 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     if args.fp == "off" and modes == (NO_FEEDBACK,):
         raise UsageError(f"--fp off: preset {args.preset!r} has no foot-placement law to "
                          f"freeze (fp n/a); use --fp on or both")  # fmt: skip
-    result = run_robustness(request.pop("preset"), **request)
+    from fowalk.robustness.mfpt import MFPTFileError
+
+    try:
+        result = run_robustness(request.pop("preset"), **request)
+    except MFPTFileError as exc:  # --out names a corrupt file or another request's journal
+        raise UsageError(f"--out {args.out}: {exc}") from None
     summary = result.to_dict()
     if args.out:  # the summary next to the journal: rob.nc -> rob.json
         atomic_write_bytes(Path(args.out).with_suffix(".json"), dumps(summary, indent=1).encode())

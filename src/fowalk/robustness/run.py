@@ -381,9 +381,11 @@ def run_robustness(
     ------
     ParameterError
         Bad input (:func:`check_request`), before anything is computed.
+    fowalk.robustness.mfpt.MFPTFileError
+        ``out`` is corrupt or journals another request.
     """
     from fowalk.robustness.gsn import gait_sensitivity
-    from fowalk.robustness.mfpt import run_mfpt
+    from fowalk.robustness.mfpt import MFPTFileError, run_mfpt
 
     tic = time.perf_counter()
     params, label, modes, sig = check_request(
@@ -408,6 +410,8 @@ def run_robustness(
             out=None if out is None else str(out),
         )  # fmt: skip
         mfpt = _rekey(raw, modes, sig)
+    except MFPTFileError:
+        raise  # the journal holds another request: bad input, not an outcome of the run
     except Exception as exc:
         _LOG.warning("robustness %s: the MFPT failed: %s", label, exc,
                      exc_info=_LOG.isEnabledFor(logging.DEBUG))  # fmt: skip
