@@ -103,3 +103,26 @@ def test_atlas_section(report_dir):
     assert a["search"]["case2"]["status"] == "skipped"
     for f in a["figures"]:
         assert (report_dir / f).read_bytes()[:8] == PNG_MAGIC, f
+
+
+@pytest.mark.slow
+def test_robustness_section(report_dir):
+    from fowalk.robustness.run import PRESETS, sigma_key
+
+    md = (report_dir / "summary.md").read_text()
+    assert "## How large a disturbance does each gait survive?" in md
+    r = json.loads((report_dir / "summary.json").read_text())["robustness"]
+    assert tuple(r["presets"]) == PRESETS  # every preset has its rows
+    walker_with_law = {"case1", "case2", "case3", "point-foot"}
+    for name, d in r["presets"].items():
+        assert d.get("status") != "failed", (name, d.get("message"))
+        assert d["fp"] == (["on", "frozen"] if name in walker_with_law else ["n/a"]), name
+        assert not d["failures"], (name, d["failures"])  # each part returned an outcome
+        for m in d["fp"]:
+            for s in r["settings"]["sigmas"]:
+                c = d["mfpt"][m][sigma_key(s)]
+                assert c["status"] in ("ok", "no_falls"), (name, m, c["message"])
+                # every walker either fell or was censored
+                assert c["falls"] + c["censored"] == c["walkers"] == r["settings"]["walkers"]
+    assert (report_dir / "robustness_survival.png").read_bytes()[:8] == PNG_MAGIC
+    assert "robustness_survival.png" in r["figures"]
