@@ -682,7 +682,7 @@ def run_mfpt(
         Height spreads (m, >= 0).
     fp : str or tuple of str
         Foot-placement settings (:data:`FP_SETTINGS`); a model without placement runs
-        ``n/a`` once.
+        ``n/a`` once, whatever is asked.
     n_walkers, max_steps, seed, terrain
         As :func:`mfpt_monte_carlo` (the same for every cell).
     backend, scheduler, n_jobs
@@ -727,7 +727,12 @@ def run_mfpt(
         raise ParameterError(f"terrain = {terrain!r} is not valid; choose one of: {TERRAINS}")
     if not (isinstance(block, int | np.integer) and block >= 1):
         raise ParameterError(f"block = {block!r} is out of range; valid range [1, inf)")
-    fps = tuple(dict.fromkeys(check_fp(params, f) for f in ((fp,) if isinstance(fp, str) else fp)))
+    fps = tuple(dict.fromkeys(f for f in ((fp,) if isinstance(fp, str) else fp)))
+    bad = [f for f in fps if f not in FP_SETTINGS]
+    if bad or not fps:
+        raise ParameterError(f"fp = {fp!r} is not valid; choose from {FP_SETTINGS}")
+    if not _has_feedback(params):  # one setting: the model as it is
+        fps = ("n/a",)
     shape = (len(fps), sig.size, int(n_walkers))
     spec = {"fp": list(fps), "sigmas": [float(s) for s in sig], "n_walkers": int(n_walkers),
             "max_steps": int(max_steps), "seed": int(seed), "terrain": terrain}  # fmt: skip
