@@ -315,7 +315,14 @@ def test_to_dict_of_a_result_without_runs():
 
 # --- the figure -------------------------------------------------------------------------
 def _estimates() -> dict:
-    return {(m, s): fake_estimate(s, m, 10, 20) for m in ("on", "frozen") for s in (0.0, 0.01)}
+    """Real estimates of hand-made walks: none falls on flat ground; on rough ground two of
+    four fall, after 1 and 3 completed steps (Kaplan-Meier: 3/4, then 2/4), cap 20."""
+    from fowalk.robustness.mfpt import estimate_survival
+
+    walks = {0.0: ([20, 20, 20, 20], [False] * 4),
+             0.01: ([1, 3, 20, 20], [True, True, False, False])}  # fmt: skip
+    return {(m, s): estimate_survival(np.array(st), np.array(fl), sigma=s, fp=m, max_steps=20)
+            for m in ("on", "frozen") for s, (st, fl) in walks.items()}  # fmt: skip
 
 
 def test_draw_survival_into_a_given_ax():
@@ -324,7 +331,8 @@ def test_draw_survival_into_a_given_ax():
     from fowalk.viz.robustness import draw_survival
 
     ax = Figure().subplots()
-    assert draw_survival(ax, _estimates(), title="case2") is ax
+    est = _estimates()
+    assert draw_survival(ax, est, title="case2") is ax
     lines = ax.get_lines()
     assert len(lines) == 4  # one per (mode, sigma)
     for line in lines:
@@ -332,10 +340,26 @@ def test_draw_survival_into_a_given_ax():
         assert x[0] == 0 and y[0] == 1.0  # everybody walks at step 0
         assert x[-1] == 20  # to the cap
     by_label = {ln.get_label(): ln for ln in lines}
-    flat = by_label["σ 0 mm, fp on: MFPT > 200"]
+    bound = est[("on", 0.0)].mfpt  # no falls: the label gives the lower bound
+    flat = by_label[f"σ 0 mm, fp on: MFPT > {bound:.3g}"]
     assert np.all(flat.get_ydata() == 1.0)  # nobody fell
-    rough = by_label["σ 10 mm, fp frozen: MFPT 1e+03"]
-    assert rough.get_ydata()[-1] == 0.25 and rough.get_linestyle() == "--"
+    rough = by_label["σ 10 mm, fp frozen: MFPT 23"]  # (1 + 3 + 20 + 20 + 2 falls) / 2
+    assert rough.get_linestyle() == "--"
+    # the Kaplan-Meier steps by hand: 1 until the first fall, 3/4, then 2/4 to the cap
+    assert sorted(set(np.round(rough.get_ydata(), 12))) == [0.5, 0.75, 1.0]
+    assert rough.get_ydata()[-1] == 0.5
+
+
+def test_an_estimate_without_walks_draws_nothing():
+    from matplotlib.figure import Figure
+
+    from fowalk.robustness.mfpt import estimate_survival
+    from fowalk.viz.robustness import draw_survival
+
+    empty = estimate_survival(np.zeros(0, int), np.zeros(0, bool), sigma=0.01, fp="on",
+                              max_steps=20)  # fmt: skip
+    ax = draw_survival(Figure().subplots(), {("on", 0.01): empty})
+    assert ax.get_lines() == []  # not a flat line at 1, which would read as "nobody fell"
 
 
 def test_plot_survival_one_panel_per_result(tmp_path):

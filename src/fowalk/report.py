@@ -795,7 +795,7 @@ def format_robustness_section(r: dict, mode: str) -> str:
         "ground whose foothold heights are independent Gaussians of standard deviation σ, "
         f"from {st['walkers']} walkers of up to {st['max_steps']} steps each per cell "
         "(constant-hazard estimate, 95 % Poisson interval in brackets; `> N`: no walker "
-        "fell, N steps at risk is a lower bound). fp: foot placement on, frozen at the "
+        "fell, N is the 95 % lower bound). fp: foot placement on, frozen at the "
         "gait's own values, or n/a (no placement law: the passive walkers, the bipedal "
         "SLIP's fixed attack angle).",
         "",

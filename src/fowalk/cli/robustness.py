@@ -103,7 +103,7 @@ def _print(s: dict) -> None:
             print(f"  GSN fp {m}: {g['message']}")
         for x in s["sigmas"]:
             c = s["mfpt"][m][sigma_key(x)]
-            if c["status"] not in ("ok", "no_falls") or c.get("censored"):
+            if c["status"] not in ("ok", "no_falls"):
                 print(f"  MFPT fp {m}, sigma {sigma_key(x)} m: {c['status']}: {c['message']}")
     if s.get("out"):
         print(f"  journal {s['out']} (a rerun resumes it); summary "

@@ -109,8 +109,8 @@ class RobustnessSettings:
     @classmethod
     def full(cls) -> RobustnessSettings:
         """200 walkers of up to 1000 steps per (mode, sigma): the MFPT to about +-15 % when
-        most walkers fall (the Poisson interval on ~200 falls), and a lower bound of
-        ~2 x 10^5 steps at risk where none does."""
+        most walkers fall (the Poisson interval on ~200 falls), and a 95 % lower bound of
+        ~5 x 10^4 steps (2 x 10^5 steps at risk) where none does."""
         return cls()
 
     @classmethod
@@ -265,7 +265,7 @@ class RobustnessResult:
         """Plain JSON values: ``gsn`` {mode: ``GSNResult.to_dict()``}, ``mfpt`` {mode:
         {sigma_key: {estimate, interval, walkers, censored, falls, status, message}}}.
 
-        ``estimate`` is the MFPT in steps (for status ``no_falls`` a lower bound); an
+        ``estimate`` is the MFPT in steps (for status ``no_falls`` its 95 % lower bound); an
         unbounded end of ``interval`` is ``None``. A part that failed has status
         ``failed`` and its message, and ``None`` for its numbers.
         """
@@ -440,7 +440,7 @@ def gsn_text(d: Mapping[str, Any]) -> str:
 
 def mfpt_text(cell: Mapping[str, Any]) -> str:
     """One MFPT cell of :meth:`RobustnessResult.to_dict` as short text: ``412 [350, 487]``
-    (steps, 95 % interval), ``> 2e+05`` (no walker fell: a lower bound) or the outcome."""
+    (steps, 95 % interval), ``> 5.4e+04`` (no walker fell: the lower bound) or the outcome."""
     status = str(cell.get("status", "failed")).lower()
     est = cell.get("estimate")
     if est is None:

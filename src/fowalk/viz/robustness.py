@@ -72,7 +72,7 @@ def draw_survival(
         :class:`~fowalk.robustness.run.RobustnessResult`, or the result itself). Each
         estimate's ``survival_t`` (steps), ``survival``, ``survival_lo`` and
         ``survival_hi`` (fractions, each of shape (n,)) are drawn as step curves from step 0
-        to ``max_steps``.
+        to ``max_steps``; an estimate without walks (no gait, a failure) draws nothing.
     title : str, optional
     band : bool
         Shade the confidence band of each curve.
@@ -91,6 +91,8 @@ def draw_survival(
     cmap = mpl.colormaps["viridis"]
     colour = {s: cmap(0.85 * i / max(len(sigmas) - 1, 1)) for i, s in enumerate(sigmas)}
     for (fp, sigma), e in sorted(est.items(), key=lambda kv: (float(kv[0][1]), kv[0][0])):
+        if not np.size(e.survival):  # no walks (no gait, a failure): no curve to draw
+            continue
         t, s, lo, hi = _curve(e)
         c = colour[float(sigma)]
         ax.step(t, s, where="post", color=c, ls=_STYLE.get(fp, ":"), lw=1.5,
@@ -105,7 +107,7 @@ def draw_survival(
     ax.set_ylabel("fraction still walking")
     if title:
         ax.set_title(title, fontsize=9)
-    if legend and est:
+    if legend and ax.get_lines():
         ax.legend(fontsize=7, loc="lower left", framealpha=0.7)
     return ax
 
