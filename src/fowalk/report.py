@@ -813,7 +813,7 @@ def format_robustness_section(r: dict, mode: str) -> str:
             notes.append(f"- {name}, {part}: {why}")
         for m, g in (d.get("gsn") or {}).items():
             if g.get("norm") is None and g.get("message"):
-                notes.append(f"- {name}, GSN fp {m}: {_short(str(g['message']))}")
+                notes.append(f"- {name}, GSN fp {m}: {_short(str(g['message']), 300)}")
     if notes:
         lines += ["Outcomes other than a number:", "", *notes, ""]
     if r.get("figures"):
