@@ -445,31 +445,18 @@ def test_a_journal_of_another_request_exits_2(capsys, fake_parts, tmp_path):
     assert "--out" in err and "different settings" in err
 
 
-# --- the real measures, end to end (the rimless wheel: cheap) ----------------------------
-@pytest.mark.slow  # two short Monte Carlo runs and two orbit searches of the rimless wheel
+# --- the real measures, end to end ------------------------------------------------------
+@pytest.mark.slow  # two short Monte Carlo runs and orbit searches of case 2
 def test_the_real_run_resumes_its_journal(capsys, tmp_path):
     out = tmp_path / "rob.nc"
-    argv = [
-        "robustness",
-        "--preset",
-        "rimless-wheel",
-        "--sigma",
-        "0.005,0.02",
-        "--walkers",
-        "8",
-        "--max-steps",
-        "20",
-        "--backend",
-        "serial",
-        "--out",
-        str(out),
-        "--json",
-    ]
+    argv = ["robustness", "--preset", "case2", "--fp", "on", "--sigma", "0.005,0.02",
+            "--walkers", "8", "--max-steps", "20", "--backend", "serial", "--out", str(out),
+            "--json"]  # fmt: skip
     assert main(argv) == 0
     first = json.loads(capsys.readouterr().out)
-    assert first["fp"] == ["n/a"] and not first["failures"], first["failures"]
-    assert first["gsn"]["n/a"]["status"] == "ok" and first["gsn"]["n/a"]["norm"] > 0
-    for cell in first["mfpt"]["n/a"].values():
+    assert first["fp"] == ["on"] and not first["failures"], first["failures"]
+    assert first["gsn"]["on"]["status"] == "ok" and first["gsn"]["on"]["norm"] > 0
+    for cell in first["mfpt"]["on"].values():
         assert cell["falls"] + cell["censored"] == 8
         if cell["status"] == "ok":
             lo, hi = cell["interval"]
@@ -477,4 +464,4 @@ def test_the_real_run_resumes_its_journal(capsys, tmp_path):
     assert out.is_file()
     assert main(argv) == 0  # the rerun resumes: the same walks, the same numbers
     again = json.loads(capsys.readouterr().out)
-    assert again["mfpt"] == first["mfpt"] and again["gsn"]["n/a"] == first["gsn"]["n/a"]
+    assert again["mfpt"] == first["mfpt"] and again["gsn"]["on"] == first["gsn"]["on"]

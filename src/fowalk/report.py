@@ -723,8 +723,8 @@ def report_robustness_settings(quick: bool):
 def _robustness(quick: bool, out: Path, log: bool) -> dict:
     """Every preset's :func:`~fowalk.robustness.run.run_robustness` and the survival figure.
 
-    The compiled batch engine only (the report's ``engine`` does not apply); one process
-    with the engine's threads in quick mode (no worker start-up), loky workers otherwise.
+    The compiled batch engine only (the report's ``engine`` does not apply), in one
+    process with the engine's threads: no worker start-up, and the engine already loaded.
     """
     from fowalk.robustness.run import run_robustness
     from fowalk.viz.robustness import plot_survival
@@ -739,8 +739,7 @@ def _robustness(quick: bool, out: Path, log: bool) -> dict:
         path = folder / f"{name}.nc"
         path.unlink(missing_ok=True)  # a report recomputes (its settings may have changed)
         try:
-            r = run_robustness(name, **settings.run_kwargs(),
-                               backend="serial" if quick else "loky", out=path)  # fmt: skip
+            r = run_robustness(name, **settings.run_kwargs(), backend="serial", out=path)
         except Exception as exc:  # one preset's failure is its row's outcome
             _LOG.debug("robustness of %s failed", name, exc_info=True)
             presets[name] = {"status": "failed", "message": f"{type(exc).__name__}: {exc}"}
