@@ -107,8 +107,11 @@ def draw_survival(
     ax.set_ylabel("fraction still walking")
     if title:
         ax.set_title(title, fontsize=9)
-    if legend and ax.get_lines():
-        ax.legend(fontsize=7, loc="lower left", framealpha=0.7)
+    if not ax.get_lines():
+        ax.text(0.5, 0.5, "no walks (no gait, or the run failed)", ha="center", va="center",
+                transform=ax.transAxes, fontsize=8, color="0.4")  # fmt: skip
+    elif legend:
+        ax.legend(fontsize=6.5, loc="best", framealpha=0.6)
     return ax
 
 
