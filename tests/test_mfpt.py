@@ -95,7 +95,8 @@ def test_bad_input_is_named():
 
 def _random_walk(n: int):
     """The symmetric +-1 walk on 1..n-1, falling at 0 and n: the sign of the input picks
-    the step (an even Gauss-Hermite rule is symmetric, so each side weighs exactly 1/2)."""
+    the step (an even number of input nodes is symmetric about 0, so each side weighs
+    exactly 1/2)."""
 
     def step(x, h):
         y = x + np.sign(h)
@@ -122,7 +123,9 @@ def test_markov_random_walk_absorption_time():
     np.testing.assert_allclose(r.quasi_stationary, qsd / qsd.sum(), rtol=1e-8)
     assert r.quasi_stationary @ r.per_state == pytest.approx(r.mfpt_lambda2, rel=1e-10)
     assert r.outside == 0.0
-    assert r.fall_probability[0] == pytest.approx(0.5, abs=1e-14)
+    # the fall boundary (h = 0) is found by 40 halvings of the node spacing 4/3 sigma:
+    # 1.2e-12 sigma, times the normal density 0.4 at 0
+    assert r.fall_probability[0] == pytest.approx(0.5, abs=1e-12)
 
 
 def test_markov_interpolates_between_mesh_points():

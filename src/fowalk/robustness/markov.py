@@ -4,11 +4,12 @@ When one number ``x`` (a 1-D section coordinate, e.g. the rimless wheel's post-i
 rate) and the step's random input ``h ~ N(0, sigma^2)`` (drawn afresh each step) fix the
 next section state, ``x' = f(x, h)`` (NaN: the step falls), the walk is a Markov chain.
 Meshing ``x`` at points ``x_1 < ... < x_n`` and adding an absorbing *fallen* state gives
-the transition matrix: row ``i`` sends the weight ``w_q`` of each Gauss-Hermite node
-``h_q`` either to the fallen state (``f(x_i, h_q)`` NaN) or to the two mesh points around
-``f(x_i, h_q)`` in proportion to its distance (linear interpolation, which keeps the
-chain's mean step; a landing beyond the mesh is moved to its end point and counted in
-:attr:`MarkovMFPT.outside`). ``Q`` (n, n) is its transient block.
+the transition matrix: row ``i`` sends the probability of each input cell (around nodes
+``h_q`` evenly over ``+-6 sigma``, the cuts between cells moved to where the step starts
+to fall, :func:`transition_matrix`) either to the fallen state (``f(x_i, h_q)`` NaN) or to
+the two mesh points around ``f(x_i, h_q)`` in proportion to its distance (linear
+interpolation, which keeps the chain's mean step; a landing beyond the mesh is moved to its
+end point and counted in :attr:`MarkovMFPT.outside`). ``Q`` (n, n) is its transient block.
 
 Two MFPTs follow (steps attempted up to and including the one that falls, the count that
 :func:`fowalk.robustness.mfpt.estimate_survival` estimates):
@@ -28,12 +29,18 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from fowalk.model.params import ParameterError
 
 __all__ = ["MarkovMFPT", "markov_mfpt", "transition_matrix"]
+
+#: The input nodes span +-HALF_WIDTH standard deviations (beyond: the outer cells).
+HALF_WIDTH = 6.0
+#: Largest chain whose spectrum is computed densely (above: sparse Arnoldi).
+DENSE_MAX = 300
 
 
 @dataclass(frozen=True)
@@ -67,7 +74,7 @@ class MarkovMFPT:
     sigma : float
         Standard deviation of the input (its units).
     n_quad : int
-        Gauss-Hermite nodes.
+        Input nodes.
     """
 
     mfpt_lambda2: float
@@ -99,36 +106,93 @@ def _tent(x: np.ndarray, mesh: np.ndarray) -> tuple[np.ndarray, ...]:
     return lo, 1.0 - w_hi, hi, w_hi, out
 
 
+def _nodes(sigma: float, n_quad: int) -> tuple[np.ndarray, np.ndarray]:
+    """``n_quad`` nodes evenly over ``+-6 sigma`` and the edges of their cells (midways;
+    the outer ones at +-inf), shape (n_quad,) and (n_quad + 1,)."""
+    nodes = sigma * np.linspace(-HALF_WIDTH, HALF_WIDTH, n_quad)
+    mid = 0.5 * (nodes[1:] + nodes[:-1])
+    return nodes, np.concatenate([[-np.inf], mid, [np.inf]])
+
+
+def _fall_boundaries(step_map, x, lo, hi, n_bisect: int) -> np.ndarray:
+    """Where between inputs ``lo`` and ``hi`` (m,) the step from ``x`` (m,) changes from
+    falling to not (or back): bisection on whether ``step_map`` is finite."""
+    f_lo = np.isfinite(np.asarray(step_map(x, lo), dtype=float))
+    for _ in range(n_bisect):
+        mid = 0.5 * (lo + hi)
+        f_mid = np.isfinite(np.asarray(step_map(x, mid), dtype=float))
+        same = f_mid == f_lo
+        lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
+    return 0.5 * (lo + hi)
+
+
 def transition_matrix(
     step_map: Callable[[np.ndarray, np.ndarray], np.ndarray],
     mesh: np.ndarray,
     sigma: float,
     *,
-    n_quad: int = 40,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The transient block ``Q`` (n, n), the fall probabilities (n,) and the probability
-    landing beyond the mesh (n,) of the chain of :func:`markov_mfpt`."""
-    from numpy.polynomial.hermite_e import hermegauss
+    n_quad: int = 80,
+    n_bisect: int = 40,
+) -> tuple[Any, np.ndarray, np.ndarray]:
+    """The transient block ``Q`` (n, n; sparse CSR), the fall probabilities (n,) and the
+    probability landing beyond the mesh (n,) of the chain of :func:`markov_mfpt`.
 
-    n = mesh.size
-    nodes, weights = hermegauss(int(n_quad))  # for exp(-u^2 / 2)
-    weights = weights / math.sqrt(2.0 * math.pi)
-    X = np.repeat(mesh, nodes.size)
-    H = np.tile(sigma * nodes, n)
-    W = np.tile(weights, n)
-    nxt = np.asarray(step_map(X, H), dtype=float).reshape(-1)
+    The input ``h ~ N(0, sigma^2)`` is cut into ``n_quad`` cells around nodes evenly
+    spaced over ``+-6 sigma`` (the outer cells reach to infinity); each node carries its
+    cell's exact normal probability. Where the step falls at one node and not at the next,
+    the cut between them is moved to where the fall begins (bisection, ``n_bisect``
+    halvings): the fall probability is an integral of a discontinuous function of ``h``,
+    which a quadrature rule of fixed nodes (Gauss-Hermite) resolves only to its node
+    weights (the per-step fall probability of a robust gait, about 1/MFPT, is of the order
+    of one tail node's weight).
+    """
+    from scipy import sparse
+    from scipy.special import ndtr
+
+    n, q = mesh.size, int(n_quad)
+    nodes, edges = _nodes(sigma, q)
+    X = np.repeat(mesh, q)
+    nxt = np.asarray(step_map(X, np.tile(nodes, n)), dtype=float).reshape(-1)
     if nxt.shape != X.shape:
         raise ParameterError(f"step_map returned shape {nxt.shape}; expected {X.shape}")
-    falls = ~np.isfinite(nxt)
-    row = np.repeat(np.arange(n), nodes.size)
+    falls = ~np.isfinite(nxt).reshape(n, q)
+    lower = np.tile(edges[:-1], (n, 1))
+    upper = np.tile(edges[1:], (n, 1))
+    i, j = np.nonzero(falls[:, :-1] != falls[:, 1:])  # a fall boundary between j and j + 1
+    if i.size and n_bisect > 0:
+        cut = _fall_boundaries(step_map, mesh[i], nodes[j], nodes[j + 1], int(n_bisect))
+        upper[i, j] = cut
+        lower[i, j + 1] = cut
+    W = (ndtr(upper / sigma) - ndtr(lower / sigma)).reshape(-1)
+    falls = falls.reshape(-1)
+    row = np.repeat(np.arange(n), q)
     lo, w_lo, hi, w_hi, out = _tent(np.where(falls, mesh[0], nxt), mesh)
     keep = ~falls
-    Q = np.zeros((n, n))
-    np.add.at(Q, (row[keep], lo[keep]), (W * w_lo)[keep])
-    np.add.at(Q, (row[keep], hi[keep]), (W * w_hi)[keep])
+    Q = sparse.coo_matrix(
+        (np.concatenate([(W * w_lo)[keep], (W * w_hi)[keep]]),
+         (np.concatenate([row[keep], row[keep]]), np.concatenate([lo[keep], hi[keep]]))),
+        shape=(n, n),
+    ).tocsr()  # fmt: skip
     p_fall = np.bincount(row, weights=W * falls, minlength=n)
     p_out = np.bincount(row, weights=W * (out & keep), minlength=n)
     return Q, p_fall, p_out
+
+
+def _spectrum(Q) -> tuple[float, float, np.ndarray]:
+    """``lambda2`` (the Perron root: real, the largest real part; a periodic chain has
+    others of the same modulus, e.g. ``-lambda2``), the largest modulus of the others, and
+    the quasi-stationary distribution (left Perron vector, summing to 1)."""
+    n = Q.shape[0]
+    if n <= DENSE_MAX:
+        vals, vecs = np.linalg.eig(Q.T.toarray())
+    else:
+        from scipy.sparse.linalg import eigs
+
+        vals, vecs = eigs(Q.T.tocsc(), k=min(6, n - 2), which="LM", tol=1e-12)
+    i2 = int(np.argmax(np.real(vals)))
+    others = np.abs(np.delete(vals, i2))
+    phi = np.abs(np.real(vecs[:, i2]))
+    return float(np.real(vals[i2])), float(others.max()) if others.size else 0.0, phi / phi.sum()
 
 
 def markov_mfpt(
@@ -136,8 +200,9 @@ def markov_mfpt(
     mesh,
     sigma: float,
     *,
-    n_quad: int = 40,
+    n_quad: int = 80,
     start: float | None = None,
+    n_bisect: int = 40,
 ) -> MarkovMFPT:
     """The MFPT of a walk whose 1-D section state steps by ``x' = step_map(x, h)``.
 
@@ -153,10 +218,12 @@ def markov_mfpt(
     sigma : float
         Standard deviation of the input ``h ~ N(0, sigma^2)`` (> 0), drawn afresh per step.
     n_quad : int
-        Gauss-Hermite nodes of the expectation over ``h`` (>= 2).
+        Nodes of the expectation over ``h`` (>= 2; :func:`transition_matrix`).
     start : float, optional
         Start state (section units); default: the mesh point of largest quasi-stationary
         probability.
+    n_bisect : int
+        Halvings that locate each fall boundary in ``h`` between two nodes (0: none).
 
     Returns
     -------
@@ -176,17 +243,14 @@ def markov_mfpt(
         raise ParameterError(f"sigma = {sigma!r} is out of range; valid range (0, inf)")
     if int(n_quad) < 2:
         raise ParameterError(f"n_quad = {n_quad!r} is out of range; valid range [2, inf)")
-    Q, p_fall, p_out = transition_matrix(step_map, mesh, float(sigma), n_quad=int(n_quad))
+    from scipy.sparse import identity
+    from scipy.sparse.linalg import spsolve
+
+    Q, p_fall, p_out = transition_matrix(step_map, mesh, float(sigma), n_quad=int(n_quad),
+                                         n_bisect=int(n_bisect))  # fmt: skip
     n = mesh.size
-    per_state = np.linalg.solve(np.eye(n) - Q, np.ones(n))
-    vals, vecs = np.linalg.eig(Q.T)
-    # the Perron root of a non-negative matrix: real, the largest real part (a periodic
-    # chain has others of the same modulus, e.g. -lambda2)
-    i2 = int(np.argmax(np.real(vals)))
-    lam2 = float(np.real(vals[i2]))
-    lam3 = float(np.abs(np.delete(vals, i2)).max()) if n > 1 else 0.0
-    phi = np.abs(np.real(vecs[:, i2]))
-    phi = phi / phi.sum()
+    per_state = np.asarray(spsolve((identity(n, format="csc") - Q).tocsc(), np.ones(n)))
+    lam2, lam3, phi = _spectrum(Q)
     if start is None:
         start = float(mesh[int(np.argmax(phi))])
     if not mesh[0] <= start <= mesh[-1]:
