@@ -3,6 +3,7 @@ Markov-chain MFPT on a chain of known absorption time."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -67,6 +68,9 @@ def test_no_falls_gives_a_lower_bound():
     assert est.mfpt == pytest.approx(5000.0 / math.log(40.0), rel=1e-12)
     assert est.interval[1] == math.inf
     assert np.all(est.survival == 1.0)
+    d = est.to_dict()
+    assert d["interval"][1] is None and d["status"] == "no_falls"
+    json.dumps(d, allow_nan=False)  # valid JSON
 
 
 def test_kaplan_meier_follows_the_geometric_survival():

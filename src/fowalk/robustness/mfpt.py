@@ -158,7 +158,12 @@ class SurvivalEstimate:
         return int(np.sum(self.steps)) + self.falls
 
     def to_dict(self) -> dict:
-        """Plain JSON-able data (the per-walker arrays as lists)."""
+        """Plain JSON-able data (the per-walker arrays as lists; an infinite or NaN number,
+        e.g. the interval's upper end without falls, as ``None``: JSON has neither)."""
+
+        def num(x):
+            return float(x) if math.isfinite(x) else None
+
         out = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
@@ -167,7 +172,9 @@ class SurvivalEstimate:
             elif isinstance(v, MFPTStatus):
                 v = v.value
             elif isinstance(v, tuple):
-                v = [float(x) for x in v]
+                v = [num(x) for x in v]
+            elif isinstance(v, float):
+                v = num(v)
             out[f.name] = v
         out["steps_at_risk"] = self.steps_at_risk
         return out
