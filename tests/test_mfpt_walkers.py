@@ -34,7 +34,8 @@ def _wheel_step_map(params):
     the post-impact spoke rate referred to the flat ground's post-impact angle
     ``theta_0 = gamma - alpha`` by the stance energy ``omega^2 / 2 + (g / l) cos(theta)``
     (conserved in stance, so the referred rate and the step height of the next foothold
-    fix the next impact); NaN where the step falls."""
+    fix the next impact); NaN where the step falls (rolls back before its strike), 0 where
+    it lands but the next stance cannot get back to ``theta_0`` (that step falls)."""
     a = math.pi / params.n_spokes
     th0 = params.slope_rad - a
     g_l = params.gravity_mps2 / params.leg_length_m
@@ -44,8 +45,7 @@ def _wheel_step_map(params):
         b = simulate_batch(params, y0, n_strides=1, n_jobs=2, ground=h[:, None])
         th, om = b.section_states[:, 1, 0], b.section_states[:, 1, 1]
         x2 = om**2 + 2.0 * g_l * (np.cos(th) - math.cos(th0))
-        ok = (b.outcomes == 0) & (x2 > 0.0)
-        return np.where(ok, np.sqrt(np.where(ok, x2, 1.0)), np.nan)
+        return np.where(b.outcomes == 0, np.sqrt(np.maximum(x2, 0.0)), np.nan)
 
     return step
 
@@ -76,11 +76,16 @@ def test_wheel_markov_mfpt_within_the_monte_carlo_interval():
     def closed(x, h):
         return rimless_wheel.step_map(WHEEL, x, h)
 
-    fine = markov_mfpt(closed, np.linspace(0.7, 1.5, 4001), SIGMA, start=w_star)
-    chain = markov_mfpt(closed, np.linspace(0.7, 1.5, 2001), SIGMA, start=w_star)
-    coarse = markov_mfpt(closed, np.linspace(0.7, 1.5, 401), SIGMA, start=w_star)
-    engine = markov_mfpt(_wheel_step_map(WHEEL), np.linspace(0.7, 1.5, 401), SIGMA,
-                         start=w_star)  # fmt: skip
+    def mesh(n):
+        # fine where the metastable states are (0.79-1.33 rad/s), and 0: where a step lands
+        # whose next stance stalls (below 0.7 rad/s every state falls at the next step, the
+        # speed to vault the stance foot being omega_1 = 0.975 rad/s)
+        return np.concatenate([[0.0], np.linspace(0.7, 1.5, n)])
+
+    fine = markov_mfpt(closed, mesh(4001), SIGMA, start=w_star)
+    chain = markov_mfpt(closed, mesh(2001), SIGMA, start=w_star)
+    coarse = markov_mfpt(closed, mesh(401), SIGMA, start=w_star)
+    engine = markov_mfpt(_wheel_step_map(WHEEL), mesh(401), SIGMA, start=w_star)
     assert fine.outside < 1e-9  # the mesh holds (almost) every state the chain reaches
     assert abs(chain.mfpt_fundamental / fine.mfpt_fundamental - 1.0) < 0.015
     assert abs(engine.mfpt_fundamental / coarse.mfpt_fundamental - 1.0) < 1e-6
