@@ -151,3 +151,25 @@ def test_markov_interpolates_between_mesh_points():
         markov_mfpt(step, np.arange(0.0, 11.0), 1.0, start=12.0)
     with pytest.raises(ParameterError, match="sigma"):
         markov_mfpt(step, np.arange(0.0, 11.0), 0.0)
+
+
+def test_bad_walk_settings_are_named():
+    """Checked before any gait is solved or walk run."""
+    from fowalk.models import rimless_wheel
+    from fowalk.robustness.mfpt import mfpt_monte_carlo, run_mfpt
+
+    p = rimless_wheel.Params()
+    with pytest.raises(ParameterError, match="sigma"):
+        run_mfpt(p, [0.01, -0.1], backend="serial")
+    with pytest.raises(ParameterError, match="n_walkers"):
+        mfpt_monte_carlo(p, 0.01, n_walkers=0)
+    with pytest.raises(ParameterError, match="max_steps"):
+        mfpt_monte_carlo(p, 0.01, max_steps=0)
+    with pytest.raises(ParameterError, match="backend"):
+        run_mfpt(p, [0.01], backend="threads")
+    with pytest.raises(ParameterError, match="block"):
+        run_mfpt(p, [0.01], block=0)
+    with pytest.raises(ParameterError, match="fp"):
+        mfpt_monte_carlo(p, 0.01, fp="frozen")  # the wheel has no placement to freeze
+    with pytest.raises(ParameterError, match="terrain"):
+        mfpt_monte_carlo(p, 0.01, terrain="hilly")
