@@ -307,7 +307,7 @@ def gait_sensitivity(
     -------
     GSNResult
         A stride that fails is :attr:`GSNStatus.FAILED`, no gait :attr:`GSNStatus.NO_GAIT`, an
-        unstable map :attr:`GSNStatus.UNSTABLE` (norm None, the max |lambda| in the
+        unstable map :attr:`GSNStatus.UNSTABLE` (norm None, the max ``|lambda|`` in the
         result); an input the model or engine cannot take is left out and named in the
         message.
 

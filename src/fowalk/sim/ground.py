@@ -193,7 +193,7 @@ def gaussian_heights(sigma: float, n_walkers: int, n_footholds: int, *, seed: in
     return out
 
 
-#: |h' - h| (m) under which a terrain landing's height is accepted (the iteration of
+#: ``|h' - h|`` (m) under which a terrain landing's height is accepted (the iteration of
 #: docs/model.md "Uneven ground"), and the most iterations per landing.
 TERRAIN_TOL = 1e-12
 TERRAIN_MAX_ITER = 50
