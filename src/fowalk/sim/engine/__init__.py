@@ -14,10 +14,10 @@ only the numerics and the bookkeeping of the reference engine
 * integration stops at the same breakpoints (the model's ``next_break`` hook on its
   ``breaks`` array; the walker: :func:`fowalk.model.walker.next_break`);
 * guard crossings are looked for at the step end and three interior points and located on
-  the dense output with a port of scipy's ``brentq`` (``xtol = 1e-13`` s); the guards are
-  screened at the step end and the midpoint of the step's cubic Hermite interpolant first,
-  and the dense output (3 more field evaluations) is built only when a step has output
-  samples or the screen looks like a crossing (see ``kernels._k_run``);
+  the dense output with a port of scipy's ``brentq`` (``xtol = 1e-13`` s); the interior
+  points are screened on the step's cubic Hermite interpolant first, and the dense output
+  (3 more field evaluations) is built only when a step has output samples or a guard looks
+  like crossing (see ``kernels._k_run``);
 * the guard set of each mode (global guard ids, legs, kinds, ``chain`` and arming flags)
   and the transition table (next mode and reset id per variant, mode and guard) are integer
   arrays generated from the model's declarations (:func:`fowalk.model.backend.bind`); the

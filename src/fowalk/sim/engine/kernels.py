@@ -284,10 +284,15 @@ def _k_dense_row(F, y_old, t_old, h, t, out, row):
 
 def _k_hermite(y_old, K, y_new, h, out):
     """Cubic Hermite interpolant of a step (ends ``y_old``, ``y_new``; slopes ``K[0]``,
-    ``K[12]``) at its midpoint, into ``out[2]`` (the screen's interior point)."""
-    a = 0.125 * h  # the weights at x = 1/2: 1/2, h/8, 1/2, -h/8
-    for i in range(N_STATE):
-        out[2, i] = 0.5 * y_old[i] + a * K[0, i] + 0.5 * y_new[i] - a * K[12, i]
+    ``K[12]``) at a quarter, half and three quarters of it, into ``out[1:4]``."""
+    for k in range(1, 4):
+        x = 0.25 * k
+        h00 = (1.0 + 2.0 * x) * (1.0 - x) * (1.0 - x)
+        h10 = x * (1.0 - x) * (1.0 - x) * h
+        h01 = x * x * (3.0 - 2.0 * x)
+        h11 = x * x * (x - 1.0) * h
+        for i in range(N_STATE):
+            out[k, i] = h00 * y_old[i] + h10 * K[0, i] + h01 * y_new[i] + h11 * K[12, i]
 
 
 def _k_dense_checks(t_old, y_old, y_new, h, p, mode, K, F, tmp, tg, yg):
@@ -545,16 +550,16 @@ def _k_arming_at_step(t, y, p, variant, mode, n_a, a_gid, a_leg, a_kind, g_prev,
 
 
 def _k_suspect(n_a, g_prev, gk):
-    """Whether the Hermite screen of a step (the guards at its start ``g_prev``, midpoint
-    ``gk[2]`` and end ``gk[4]``) calls for the dense output: a value on or below zero (a
-    crossing, or a guard not clearly positive at the start), or a midpoint value below both
-    end values (a dip)."""
+    """Whether the Hermite screen of a step's check points calls for the dense output: a
+    sign change at a check point, or an interior value below both end values."""
     for j in range(n_a):
         ga = g_prev[j]
-        gm = gk[2, j]
-        ge = gk[4, j]
-        if ga <= 0.0 or gm <= 0.0 or ge <= 0.0 or gm < min(ga, ge):
-            return True
+        lo = min(g_prev[j], gk[4, j])
+        for k in range(1, 5):
+            gb = gk[k, j]
+            if (ga > 0.0 and gb <= 0.0) or (k < 4 and gb < lo):
+                return True
+            ga = gb
     return False
 
 
@@ -865,34 +870,28 @@ def _k_run(p, breaks, y0, mode0, t0, t_end, rtol, atol, max_step, sample_dt, max
                     yg[4, i] = y_new[i]  # the step end itself (sol(t_new) up to rounding)
                 # The 7th-order dense output costs 3 more field evaluations. It is built
                 # when output samples fall in the step, or when the screen below is
-                # suspicious; otherwise the guards are screened at the step end and at the
-                # midpoint of the cubic Hermite interpolant of the step's ends (free: y
-                # and f at both ends). The screen differs from the dense output by O(h^4):
-                # measured on case2 at rtol 1e-9, up to 2e-6 m in height and 4e-5 m/s at
-                # h = 0.02 s. Suspicious (_k_suspect): a value on or below zero, or a
-                # midpoint value below both end values (a dip that may cross zero between
-                # the ends). Then the dense output is built and the guards are checked at
-                # the three quarter points, as the reference engine does, so the crossings
-                # are the reference's except for a dip that neither the midpoint nor the
-                # ends show: one narrower than half a step, or one whose ends are within
-                # the screen's error of its bottom (docs/performance.md, "Faster batches").
+                # suspicious; otherwise the interior check points are screened on the
+                # cubic Hermite interpolant of the step's ends (free: y and f at both
+                # ends). The screen differs from the dense output by O(h^4): measured on
+                # case2 at rtol 1e-9, up to 2e-6 m in height and 4e-5 m/s at h = 0.02 s.
+                # Suspicious (_k_suspect): a sign change at a check point, or an interior
+                # value below both end values (a dip that may cross zero between the
+                # ends). Then the dense output is built and the interior values are
+                # recomputed on it, so the guard crossings are those of the reference
+                # engine except for a dip whose ends are within the screen's error of its
+                # bottom.
                 dense_ok = record and next_sample <= t_new
                 if dense_ok:
                     _k_dense_checks(t_old, y_old, y_new, h, p, mode, K, F, tmp, tg, yg)
-                    _k_check_vals(tg, yg, p, mode, n_a, a_code, gk, 1, 5)
                 else:
                     _k_hermite(y_old, K, y_new, h, yg)
-                    _k_check_vals(tg, yg, p, mode, n_a, a_code, gk, 4, 5)
-                    _k_check_vals(tg, yg, p, mode, n_a, a_code, gk, 2, 3)
-                    if _k_suspect(n_a, g_prev, gk):
-                        dense_ok = True
-                        _k_dense_checks(t_old, y_old, y_new, h, p, mode, K, F, tmp, tg, yg)
-                        _k_check_vals(tg, yg, p, mode, n_a, a_code, gk, 1, 4)
-                # not suspicious: every guard positive at the screen's points, no crossing
-                n_f = 0
-                if dense_ok:
-                    n_f = _k_locate(n_a, a_code, g_prev, gk, tg, mode, p, F, y_old, t_old, h,
-                                    tmp, fired_j, fired_t)  # fmt: skip
+                _k_check_vals(tg, yg, p, mode, n_a, a_code, gk, 1, 5)
+                if not dense_ok and _k_suspect(n_a, g_prev, gk):
+                    dense_ok = True
+                    _k_dense_checks(t_old, y_old, y_new, h, p, mode, K, F, tmp, tg, yg)
+                    _k_check_vals(tg, yg, p, mode, n_a, a_code, gk, 1, 4)
+                n_f = _k_locate(n_a, a_code, g_prev, gk, tg, mode, p, F, y_old, t_old, h, tmp,
+                                fired_j, fired_t)  # fmt: skip
                 if gmode == G_TERRAIN and n_f > 0:
                     n_f, why, info, it = _k_settle(n_f, fired_j, fired_t, n_a, a_code, a_leg,
                                                    g_prev, gk, tg, yg, mode, p, F, y_old, t_old,
