@@ -84,15 +84,16 @@ def test_default_graphs_do_not_read_the_swing_anchor():
     p = preset("case2")
     model = model_of(p)
     pv = p.vector()
-    assert graph_zeros(model, pv) == (int(P.FP_V_W),)
+    flat = (int(P.GROUND_L), int(P.GROUND_R))  # flat ground: the foothold slots are 0 too
+    assert graph_zeros(model, pv) == (int(P.FP_V_W), *flat)
     on = dataclasses.replace(p, fp_velocity_blend=0.5).vector()
-    assert graph_zeros(model, on) == ()
+    assert graph_zeros(model, on) == flat
     mode = int(model.module.Mode.FLAT_SWING)
     ev = casadi_event(model, mode, "touchdown", 1, 0, len(pv))
     col = int(slot(1, 0))
     rows = [int(slot(1, 0)), int(slot(1, 2))]  # the landing anchor and touchdown angle
     sp_off = ev.function(graph_zeros(model, pv)).sparsity_out("R_y")
-    sp_on = ev.function(()).sparsity_out("R_y")
+    sp_on = ev.function(flat).sparsity_out("R_y")
     assert not any(sp_off.has_nz(r, col) for r in rows)
     assert all(sp_on.has_nz(r, col) for r in rows)
     # the numbers: at weight 0.5 the touchdown reads half the sample's sensitivity
